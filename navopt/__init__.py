@@ -1,0 +1,34 @@
+"""navopt: vector-field robot navigation tuned by evolutionary optimisation (Zou & Zhu).
+
+Data flows one way: scenario file → Scenario (workspace) → field → navigator → Path → metrics →
+NavigationProblem → algorithm → result → store, report, figures.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from navopt.field import field
+from navopt.metrics import measure
+from navopt.navigator import Path, PathBatch, navigate, navigate_batch
+from navopt.params import PARAM_NAMES, FieldParams
+from navopt.problem import NavigationProblem, evaluate
+from navopt.scenario import Scenario, ScenarioError
+
+try:
+    __version__ = version("navopt")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "PARAM_NAMES",
+    "FieldParams",
+    "NavigationProblem",
+    "Path",
+    "PathBatch",
+    "Scenario",
+    "ScenarioError",
+    "evaluate",
+    "field",
+    "measure",
+    "navigate",
+    "navigate_batch",
+]

@@ -1,0 +1,56 @@
+"""The seven field parameters the optimisers search (the paper's seven sub-strings).
+
+The order of `PARAM_NAMES` is the order everywhere: a `FieldParams`, a row of a pymoo `X`,
+the `params` object of a result file and the columns of a study store.
+"""
+
+from __future__ import annotations
+
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    """One parametrisation of the vector field and the navigator."""
+
+    q_goal: float  # Q_G, charge of the goal
+    k1: float  # attraction coefficient
+    q_obstacle: float  # Q_o = l_i, line charge density of obstacle edges
+    k2: float  # repulsion coefficient
+    d1: float  # D1, basic safety distance (the singularity sits at distance D1)
+    d2: float  # D2, range of the repulsive field
+    step: float  # S_w, motion step size
+
+    @classmethod
+    def from_array(cls, values) -> FieldParams:
+        values = np.asarray(values, dtype=float)
+        if values.shape != (len(PARAM_NAMES),):
+            raise ValueError(f"expected {len(PARAM_NAMES)} parameter values, got {values.shape}")
+        return cls(*(float(v) for v in values))
+
+    @classmethod
+    def from_dict(cls, values: dict) -> FieldParams:
+        return cls(**{name: float(values[name]) for name in PARAM_NAMES})
+
+    def to_array(self) -> np.ndarray:
+        return np.array(astuple(self), dtype=float)
+
+    def to_dict(self) -> dict[str, float]:
+        return dict(zip(PARAM_NAMES, astuple(self), strict=True))
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(FieldParams))
+
+# Default search box. Only the direction of E matters, so the four charge/coefficient genes
+# share one range; step stops at 2*Tol (0.5 by default) so the goal can always be hit.
+DEFAULT_PARAM_BOUNDS: dict[str, tuple[float, float]] = {
+    "q_goal": (0.1, 10.0),
+    "k1": (0.1, 10.0),
+    "q_obstacle": (0.1, 10.0),
+    "k2": (0.1, 10.0),
+    "d1": (0.1, 3.0),
+    "d2": (0.5, 10.0),
+    "step": (0.2, 1.0),
+}

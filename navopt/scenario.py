@@ -1,0 +1,252 @@
+"""Scenario files: a workspace (bounds, polygonal obstacles), a start, a goal and the task's settings.
+
+`Scenario.load` parses and validates a JSON file (format in docs/scenarios.md); every problem is
+raised as one `ScenarioError` whose message names the file and the offending field, so the CLI can
+print it on one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import shapely
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator
+from shapely.geometry import LinearRing, Point, Polygon
+
+from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
+from navopt.workspace import Edges, pack_edges
+
+# Default weights of eq. 12: w1·f1 + w2·f2 + w3·f3 + w4·f4 (the paper does not publish its own).
+DEFAULT_WEIGHTS: dict[str, float] = {
+    "length": 1.0,  # w1, on f1 = steps·S_w
+    "smoothness": 1.0,  # w2, on f2 = rd_back
+    "min_distance": 10.0,  # w3, on f3 = 1/d_min
+    "safety_distance": 10.0,  # w4, on f4 = 1/D1
+}
+DEFAULT_TOLERANCE = 0.5
+DEFAULT_MAX_STEPS = 200
+
+
+class ScenarioError(ValueError):
+    """A scenario file (or dict) that cannot be used; the message names the source and field."""
+
+
+_Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+_XY = tuple[_Finite, _Finite]
+
+
+class _ScenarioFile(BaseModel):
+    """The on-disk schema; cross-field checks live in validators so errors keep a location."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: Annotated[str, Strict(), Field(min_length=1)]
+    description: Annotated[str, Strict()] = ""
+    bounds: tuple[_Finite, _Finite, _Finite, _Finite]
+    start: _XY
+    goal: _XY
+    obstacles: list[list[_XY]]
+    tolerance: _Finite = Field(default=DEFAULT_TOLERANCE, gt=0)
+    max_steps: Annotated[int, Strict()] = Field(default=DEFAULT_MAX_STEPS, gt=0, le=100_000)
+    weights: dict[str, Annotated[_Finite, Field(ge=0)]] = Field(default_factory=dict)
+    param_bounds: dict[str, tuple[_Finite, _Finite]] = Field(default_factory=dict)
+
+    @field_validator("bounds")
+    @classmethod
+    def _ordered(cls, b):
+        if not (b[0] < b[2] and b[1] < b[3]):
+            raise ValueError("must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax")
+        return b
+
+    @field_validator("weights")
+    @classmethod
+    def _known_weights(cls, w):
+        unknown = sorted(set(w) - set(DEFAULT_WEIGHTS))
+        if unknown:
+            raise ValueError(f"unknown weight {unknown[0]!r} (known: {', '.join(DEFAULT_WEIGHTS)})")
+        return w
+
+    @field_validator("param_bounds")
+    @classmethod
+    def _known_params(cls, pb):
+        for name, (lo, hi) in pb.items():
+            if name not in PARAM_NAMES:
+                raise ValueError(f"unknown parameter {name!r} (known: {', '.join(PARAM_NAMES)})")
+            if not 0 < lo < hi:
+                raise ValueError(f"{name}: bounds must satisfy 0 < low < high, got [{lo}, {hi}]")
+        return pb
+
+
+class _Located(ValueError):
+    """A validation failure with an explicit field path (raised from model validators)."""
+
+    def __init__(self, where: str, message: str):
+        super().__init__(message)
+        self.where = where
+
+
+def _polygon(ring: list[tuple[float, float]], index: int) -> Polygon:
+    where = f"obstacles[{index}]"
+    if len(ring) < 3:
+        raise _Located(where, f"needs at least 3 vertices, got {len(ring)}")
+    for k in range(len(ring)):
+        if ring[k] == ring[k - 1]:
+            what = "first and last vertex are equal (rings are not closed)" if k == 0 else (
+                f"vertices {k - 1} and {k} coincide"
+            )
+            raise _Located(where, what)
+    linear = LinearRing(ring)
+    if not linear.is_simple:
+        raise _Located(where, "ring is self-intersecting")
+    poly = Polygon(linear)
+    if not poly.area > 0:
+        raise _Located(where, "ring has zero area")
+    return shapely.normalize(poly)
+
+
+def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
+    """Checks that need the shapes: valid rings, start and goal in free space, a reachable goal."""
+    xmin, ymin, xmax, ymax = spec.bounds
+    polygons = tuple(_polygon(ring, i) for i, ring in enumerate(spec.obstacles))
+    for key in ("start", "goal"):
+        x, y = getattr(spec, key)
+        if not (xmin < x < xmax and ymin < y < ymax):
+            raise _Located(key, f"({x}, {y}) is not strictly inside the bounds")
+        for i, poly in enumerate(polygons):
+            if poly.intersects(Point(x, y)):
+                raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{i}]")
+    step_hi = spec.param_bounds.get("step", (0.0, 0.0))[1]
+    if step_hi > 2 * spec.tolerance:
+        raise _Located(
+            "param_bounds.step",
+            f"upper bound {step_hi} exceeds 2*tolerance = {2 * spec.tolerance}: "
+            "the robot could circle the goal without ever reaching it",
+        )
+    return polygons
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated navigation task. Build it with `Scenario.load` or `Scenario.from_dict`."""
+
+    name: str
+    bounds: tuple[float, float, float, float]
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    obstacles: tuple[Polygon, ...]
+    tolerance: float = DEFAULT_TOLERANCE
+    max_steps: int = DEFAULT_MAX_STEPS
+    weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    param_bounds: dict[str, tuple[float, float]] = field(
+        default_factory=lambda: dict(DEFAULT_PARAM_BOUNDS)
+    )
+    description: str = ""
+    source: str = "<dict>"
+
+    @classmethod
+    def load(cls, path: str | Path) -> Scenario:
+        source = str(path)
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScenarioError(f"{source}: cannot read file: {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(
+                f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+            ) from None
+        return cls.from_dict(data, source=source)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<dict>") -> Scenario:
+        if not isinstance(data, dict):
+            raise ScenarioError(
+                f"{source}: top level must be a JSON object, got {type(data).__name__}"
+            )
+        try:
+            spec = _ScenarioFile.model_validate(data)
+            obstacles = _check_geometry(spec)
+        except ValidationError as exc:
+            raise ScenarioError(f"{source}: {_describe(exc)}") from None
+        except _Located as exc:
+            raise ScenarioError(f"{source}: {exc.where}: {exc}") from None
+        return cls(
+            name=spec.name,
+            description=spec.description,
+            bounds=tuple(spec.bounds),
+            start=tuple(spec.start),
+            goal=tuple(spec.goal),
+            obstacles=obstacles,
+            tolerance=spec.tolerance,
+            max_steps=spec.max_steps,
+            weights={**DEFAULT_WEIGHTS, **spec.weights},
+            param_bounds={**_default_bounds(spec.tolerance), **spec.param_bounds},
+            source=source,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a JSON-ready dict that `from_dict` reads back to an equal scenario."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "bounds": list(self.bounds),
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "obstacles": [
+                [list(xy) for xy in poly.exterior.coords[:-1]] for poly in self.obstacles
+            ],
+            "tolerance": self.tolerance,
+            "max_steps": self.max_steps,
+            "weights": dict(self.weights),
+            "param_bounds": {k: list(v) for k, v in self.param_bounds.items()},
+        }
+
+    @cached_property
+    def edges(self) -> Edges:
+        """Obstacle edges packed into flat arrays for the compiled kernels."""
+        return pack_edges(self.obstacles)
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([self.param_bounds[n][0] for n in PARAM_NAMES])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([self.param_bounds[n][1] for n in PARAM_NAMES])
+
+    @property
+    def free_area(self) -> float:
+        xmin, ymin, xmax, ymax = self.bounds
+        box = shapely.box(xmin, ymin, xmax, ymax)
+        return float(box.difference(shapely.union_all(self.obstacles)).area)
+
+
+def _default_bounds(tolerance: float) -> dict[str, tuple[float, float]]:
+    lo, hi = DEFAULT_PARAM_BOUNDS["step"]
+    return {**DEFAULT_PARAM_BOUNDS, "step": (min(lo, tolerance), min(hi, 2 * tolerance))}
+
+
+def _describe(exc: ValidationError) -> str:
+    """The first pydantic error as 'field.path: message' with list indices in brackets."""
+    err = exc.errors()[0]
+    where = ""
+    for part in err["loc"]:
+        where += f"[{part}]" if isinstance(part, int) else (f".{part}" if where else str(part))
+    message = err["msg"]
+    if err["type"] == "extra_forbidden":
+        message = "unknown key"
+    elif err["type"] == "missing":
+        message = "missing required key"
+    elif err["type"] == "finite_number":
+        message = f"must be a finite number, got {err['input']!r}"
+    if message.startswith("Value error, "):
+        message = message[len("Value error, ") :]
+    return f"{where}: {message}" if where else message

@@ -1,0 +1,158 @@
+"""The workspace as the compiled kernels see it: obstacle edges packed into flat arrays, and the
+plane-geometry primitives (point–segment distance, segment intersection) shared by the field,
+the navigator and the metrics.
+
+An edge is stored by its own arc length, never as y = k·x + d, so vertical edges are ordinary.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from shapely.geometry import Polygon
+
+# Columns of `Edges.segments`.
+AX, AY, UX, UY, LEN = range(5)
+
+
+@dataclass(frozen=True)
+class Edges:
+    """All obstacle edges: `segments[j] = (ax, ay, ux, uy, length)` with A the start vertex and u
+    the unit direction; the edges of obstacle i are rows `offsets[i]:offsets[i + 1]`; `boxes[i]`
+    is obstacle i's bounding box (xmin, ymin, xmax, ymax), used to skip far obstacles."""
+
+    segments: np.ndarray
+    offsets: np.ndarray
+    boxes: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.segments)
+
+
+def pack_edges(polygons: tuple[Polygon, ...] | list[Polygon]) -> Edges:
+    rows, offsets, boxes = [], [0], []
+    for poly in polygons:
+        ring = np.asarray(poly.exterior.coords)[:-1]
+        nxt = np.roll(ring, -1, axis=0)
+        delta = nxt - ring
+        length = np.hypot(delta[:, 0], delta[:, 1])
+        rows.append(np.column_stack([ring, delta / length[:, None], length]))
+        offsets.append(offsets[-1] + len(ring))
+        boxes.append(poly.bounds)
+    segments = np.vstack(rows) if rows else np.zeros((0, 5))
+    return Edges(
+        segments=np.ascontiguousarray(segments, dtype=np.float64),
+        offsets=np.asarray(offsets, dtype=np.int64),
+        boxes=np.asarray(boxes, dtype=np.float64).reshape(-1, 4),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def point_edge_dist_sq(x, y, seg, j):
+    """Squared distance from (x, y) to edge j."""
+    wx = x - seg[j, AX]
+    wy = y - seg[j, AY]
+    t = wx * seg[j, UX] + wy * seg[j, UY]
+    if t < 0.0:
+        t = 0.0
+    elif t > seg[j, LEN]:
+        t = seg[j, LEN]
+    dx = wx - t * seg[j, UX]
+    dy = wy - t * seg[j, UY]
+    return dx * dx + dy * dy
+
+
+@numba.njit(cache=True, inline="always")
+def point_segment_dist_sq(x, y, x1, y1, x2, y2):
+    """Squared distance from (x, y) to the segment (x1, y1)–(x2, y2)."""
+    dx = x2 - x1
+    dy = y2 - y1
+    den = dx * dx + dy * dy
+    t = 0.0
+    if den > 0.0:
+        t = ((x - x1) * dx + (y - y1) * dy) / den
+        t = min(1.0, max(0.0, t))
+    ex = x - (x1 + t * dx)
+    ey = y - (y1 + t * dy)
+    return ex * ex + ey * ey
+
+
+@numba.njit(cache=True, inline="always")
+def _orient(ax, ay, bx, by, cx, cy):
+    v = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    return (v > 0.0) - (v < 0.0)
+
+
+@numba.njit(cache=True, inline="always")
+def _on_segment(ax, ay, bx, by, cx, cy):
+    """c is collinear with a–b: is it within the segment's box?"""
+    return min(ax, bx) <= cx <= max(ax, bx) and min(ay, by) <= cy <= max(ay, by)
+
+
+@numba.njit(cache=True)
+def segments_touch(x1, y1, x2, y2, x3, y3, x4, y4):
+    """True if the closed segments p1–p2 and p3–p4 share at least one point."""
+    o1 = _orient(x1, y1, x2, y2, x3, y3)
+    o2 = _orient(x1, y1, x2, y2, x4, y4)
+    o3 = _orient(x3, y3, x4, y4, x1, y1)
+    o4 = _orient(x3, y3, x4, y4, x2, y2)
+    if o1 != o2 and o3 != o4:
+        return True
+    return (
+        (o1 == 0 and _on_segment(x1, y1, x2, y2, x3, y3))
+        or (o2 == 0 and _on_segment(x1, y1, x2, y2, x4, y4))
+        or (o3 == 0 and _on_segment(x3, y3, x4, y4, x1, y1))
+        or (o4 == 0 and _on_segment(x3, y3, x4, y4, x2, y2))
+    )
+
+
+@numba.njit(cache=True)
+def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
+    """For the polyline through pts[:n]: (number of its segments that touch an obstacle edge or
+    leave the closed bounds, least distance from the polyline to any obstacle edge).
+
+    Segment-to-edge distance is exact: 0 where they touch, else the least of the four
+    endpoint-to-segment distances. Obstacles whose bounding box is farther than the best
+    distance so far are skipped.
+    """
+    xmin, ymin, xmax, ymax = bounds[0], bounds[1], bounds[2], bounds[3]
+    collisions = 0
+    best = math.inf
+    if n == 1:
+        for j in range(seg.shape[0]):
+            best = min(best, point_edge_dist_sq(pts[0, 0], pts[0, 1], seg, j))
+        return collisions, math.sqrt(best)
+    for k in range(n - 1):
+        x1, y1, x2, y2 = pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1]
+        hit = not (
+            xmin <= x1 <= xmax and ymin <= y1 <= ymax and xmin <= x2 <= xmax and ymin <= y2 <= ymax
+        )
+        lox, hix = min(x1, x2), max(x1, x2)
+        loy, hiy = min(y1, y2), max(y1, y2)
+        for i in range(len(offsets) - 1):
+            gx = max(boxes[i, 0] - hix, 0.0, lox - boxes[i, 2])
+            gy = max(boxes[i, 1] - hiy, 0.0, loy - boxes[i, 3])
+            gap = gx * gx + gy * gy
+            if gap > 0.0 and gap >= best:
+                continue
+            for j in range(offsets[i], offsets[i + 1]):
+                ax, ay = seg[j, AX], seg[j, AY]
+                bx = ax + seg[j, LEN] * seg[j, UX]
+                by = ay + seg[j, LEN] * seg[j, UY]
+                if segments_touch(x1, y1, x2, y2, ax, ay, bx, by):
+                    hit = True
+                    best = 0.0
+                    continue
+                d = min(
+                    point_edge_dist_sq(x1, y1, seg, j),
+                    point_edge_dist_sq(x2, y2, seg, j),
+                    point_segment_dist_sq(ax, ay, x1, y1, x2, y2),
+                    point_segment_dist_sq(bx, by, x1, y1, x2, y2),
+                )
+                best = min(best, d)
+        collisions += hit
+    return collisions, math.sqrt(best)
