@@ -6,17 +6,20 @@ NavigationProblem → algorithm → result → store, report, figures.
 
 from importlib.metadata import PackageNotFoundError, version
 
+try:
+    __version__ = version("navopt")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0+unknown"
+
+# ruff: noqa: E402
 from navopt.field import field
 from navopt.metrics import measure
 from navopt.navigator import Path, PathBatch, navigate, navigate_batch
 from navopt.params import PARAM_NAMES, FieldParams
 from navopt.problem import NavigationProblem, evaluate
 from navopt.scenario import Scenario, ScenarioError
+from navopt.solve import SolveResult, solve
 
-try:
-    __version__ = version("navopt")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0+unknown"
 
 __all__ = [
     "PARAM_NAMES",
@@ -26,9 +29,11 @@ __all__ = [
     "PathBatch",
     "Scenario",
     "ScenarioError",
+    "SolveResult",
     "evaluate",
     "field",
     "measure",
+    "solve",
     "navigate",
     "navigate_batch",
 ]

@@ -1,0 +1,55 @@
+"""The paper's stop criterion, for any pymoo algorithm: the best solution found so far stays
+fixed for `stall_generations` consecutive generations; capped by `max_generations` and, if
+given, `max_evals` (checked after each generation, so the last generation may overshoot it).
+
+"Best" is read from `algorithm.opt`, which every pymoo algorithm maintains: the least constraint
+violation first, then the ideal point of the objectives (the best F for one objective). It
+improves only when it strictly decreases.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymoo.core.termination import Termination
+
+
+class StallTermination(Termination):
+    def __init__(self, stall_generations: int = 20, max_generations: int = 200, max_evals=None):
+        super().__init__()
+        if stall_generations < 1 or max_generations < 1:
+            raise ValueError("stall_generations and max_generations must be at least 1")
+        if max_evals is not None and max_evals < 1:
+            raise ValueError("max_evals must be at least 1")
+        self.stall_generations = stall_generations
+        self.max_generations = max_generations
+        self.max_evals = max_evals
+        self.best = None  # (least CV, ideal point)
+        self.stalled = 0
+        self.generations = 0
+        self.reason = ""
+
+    def _update(self, algorithm) -> float:
+        self.generations += 1
+        cv, F = algorithm.opt.get("CV", "F")
+        current = (float(np.min(cv)), np.min(F[cv[:, 0] <= np.min(cv)], axis=0))
+        if self.best is None or _improves(current, self.best):
+            self.best = current
+            self.stalled = 0
+        else:
+            self.stalled += 1
+        progress = [
+            self.stalled / self.stall_generations,
+            self.generations / self.max_generations,
+        ]
+        if self.max_evals is not None:
+            progress.append(algorithm.evaluator.n_eval / self.max_evals)
+        reasons = ("stalled", "max_generations", "max_evals")
+        if max(progress) >= 1.0:
+            self.reason = reasons[int(np.argmax(progress))]
+        return min(1.0, max(progress))
+
+
+def _improves(current, best) -> bool:
+    if current[0] != best[0]:
+        return current[0] < best[0]
+    return bool(np.any(current[1] < best[1]))

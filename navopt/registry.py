@@ -1,0 +1,133 @@
+"""Algorithm plugins: entry points in the group `navopt.algorithms`.
+
+Finding and loading are separate steps. `find_plugins` reads installed packages' metadata only
+(no plugin is imported) and is cached; `load_plugin` imports one plugin when it is used. A
+plugin that fails to import or is not callable is reported as broken with its reason and never
+stops the others. Two entry points with one name are reported; navopt's own wins, otherwise
+the first distribution by name, and a warning says which was shadowed.
+
+A plugin is a callable that, called with keyword options, returns a pymoo `Algorithm`. It may
+carry two attributes (set by the `plugin` decorator): `multi_objective` (default False) and
+`description` (default: the first line of its docstring).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import EntryPoint, entry_points
+
+GROUP = "navopt.algorithms"
+
+
+class PluginError(ValueError):
+    """An algorithm name that is unknown, or whose plugin cannot be loaded or called."""
+
+
+def plugin(*, multi_objective: bool = False, description: str | None = None):
+    """Mark an algorithm factory with what navopt needs to know about it."""
+
+    def mark(factory: Callable) -> Callable:
+        factory.multi_objective = multi_objective
+        if description is not None:
+            factory.description = description
+        return factory
+
+    return mark
+
+
+@dataclass(frozen=True)
+class FoundPlugin:
+    """An entry point that has been found but not imported."""
+
+    name: str
+    target: str  # "module:attribute"
+    package: str
+    version: str
+    shadows: tuple[str, ...] = ()  # packages whose entry point of this name was shadowed
+
+    def entry_point(self) -> EntryPoint:
+        return EntryPoint(self.name, self.target, GROUP)
+
+
+@dataclass(frozen=True)
+class LoadedPlugin:
+    found: FoundPlugin
+    factory: Callable
+    multi_objective: bool
+    description: str
+
+    @property
+    def name(self) -> str:
+        return self.found.name
+
+
+@cache
+def find_plugins() -> dict[str, FoundPlugin]:
+    """Every registered algorithm by name, from metadata alone."""
+    by_name: dict[str, list[FoundPlugin]] = {}
+    seen = set()
+    for ep in entry_points(group=GROUP):
+        dist = ep.dist
+        package = dist.metadata["Name"] if dist is not None else "?"
+        key = (ep.name, ep.value, package)
+        if key in seen:  # the same distribution seen twice on sys.path
+            continue
+        seen.add(key)
+        version = dist.version if dist is not None else "?"
+        by_name.setdefault(ep.name, []).append(FoundPlugin(ep.name, ep.value, package, version))
+    found = {}
+    for name, candidates in sorted(by_name.items()):
+        candidates.sort(key=lambda f: (f.package != "navopt", f.package))
+        winner, *others = candidates
+        if others:
+            shadowed = tuple(f"{f.package} ({f.target})" for f in others)
+            warnings.warn(
+                f"algorithm {name!r} is registered by several packages; using {winner.package} "
+                f"({winner.target}), ignoring {', '.join(shadowed)}",
+                stacklevel=2,
+            )
+            winner = FoundPlugin(**{**winner.__dict__, "shadows": shadowed})
+        found[name] = winner
+    return found
+
+
+def load_plugin(name: str) -> LoadedPlugin:
+    """Import and check one plugin; raises PluginError if it is unknown or broken."""
+    found = find_plugins()
+    if name not in found:
+        known = ", ".join(sorted(found)) or "none"
+        raise PluginError(f"unknown algorithm {name!r} (registered: {known})")
+    spec = found[name]
+    try:
+        factory = spec.entry_point().load()
+    except Exception as exc:  # a plugin may fail in any way; report it, never crash
+        raise PluginError(
+            f"algorithm {name!r} from {spec.package} is broken: cannot load {spec.target}: "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
+    if not callable(factory):
+        raise PluginError(
+            f"algorithm {name!r} from {spec.package} is broken: {spec.target} is not callable"
+        )
+    doc = (getattr(factory, "__doc__", None) or "").strip()
+    description = getattr(factory, "description", None) or (doc.splitlines()[0] if doc else "")
+    return LoadedPlugin(
+        found=spec,
+        factory=factory,
+        multi_objective=bool(getattr(factory, "multi_objective", False)),
+        description=description,
+    )
+
+
+def survey() -> list[LoadedPlugin | tuple[FoundPlugin, str]]:
+    """Every plugin loaded, or (found, reason) for a broken one; for `navopt algos`."""
+    out: list[LoadedPlugin | tuple[FoundPlugin, str]] = []
+    for name, spec in find_plugins().items():
+        try:
+            out.append(load_plugin(name))
+        except PluginError as exc:
+            out.append((spec, str(exc)))
+    return out
