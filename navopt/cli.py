@@ -1,0 +1,359 @@
+"""The `navopt` command line (Typer). Contracts: docs/cli.md.
+
+Exit status: 0 success; 2 bad input (a scenario or result file, an option, an unknown or broken
+algorithm) with one line on stderr naming the file or option; 1 an unexpected internal error.
+Progress goes to stderr, summaries and `--json` documents to stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+app = typer.Typer(
+    help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=True,
+)
+
+
+class UsageProblem(ValueError):
+    """Bad input found by the CLI itself (an option value, a result file)."""
+
+
+def _user_error_types() -> tuple[type[BaseException], ...]:
+    from navopt.registry import PluginError
+    from navopt.scenario import ScenarioError
+
+    return (ScenarioError, PluginError, UsageProblem)
+
+
+@contextmanager
+def _reported() -> Iterator[None]:
+    """Turn bad input into one line and exit 2, anything unexpected into one line and exit 1."""
+    try:
+        yield
+    except typer.Exit:
+        raise
+    except _user_error_types() as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        raise typer.Exit(130) from None
+    except Exception as exc:
+        if os.environ.get("NAVOPT_DEBUG"):
+            raise
+        typer.echo(
+            f"internal error: {type(exc).__name__}: {exc} (set NAVOPT_DEBUG=1 for a traceback)",
+            err=True,
+        )
+        raise typer.Exit(1) from None
+
+
+def _complete_algorithm(incomplete: str) -> list[str]:
+    from navopt.registry import find_plugins
+
+    return [name for name in find_plugins() if name.startswith(incomplete)]
+
+
+def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
+    """`key=value` pairs; values are read as JSON (numbers, true/false, null) or else strings."""
+    options: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key.strip():
+            raise UsageProblem(f"--option {pair!r}: expected key=value")
+        try:
+            options[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            options[key.strip()] = raw
+    return options
+
+
+def _output_file(path: Path | None, option: str) -> Path | None:
+    if path is not None and not path.parent.is_dir():
+        raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
+    return path
+
+
+def _load_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise UsageProblem(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageProblem(f"{path}: invalid JSON: {exc}") from None
+
+
+def _load_result(path: Path) -> dict[str, Any]:
+    """A result file written by `navopt solve --out`, checked enough to redraw it."""
+    from navopt.params import PARAM_NAMES
+
+    data = _load_json(path)
+    if not isinstance(data, dict):
+        raise UsageProblem(f"{path}: top level must be a JSON object")
+    for key in ("scenario", "params", "path"):
+        if key not in data:
+            raise UsageProblem(f"{path}: {key}: missing required key")
+    params = data["params"]
+    if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
+        raise UsageProblem(f"{path}: params: must hold exactly {', '.join(PARAM_NAMES)}")
+    for name in PARAM_NAMES:
+        if not isinstance(params[name], int | float) or isinstance(params[name], bool):
+            raise UsageProblem(f"{path}: params.{name}: must be a number")
+    return data
+
+
+def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Path | None):
+    """The scenario a result refers to: given explicitly, embedded, or scenarios/NAME.json."""
+    from navopt.scenario import Scenario
+
+    if scenario is not None:
+        return Scenario.load(scenario)
+    if isinstance(result.get("scenario_spec"), dict):
+        return Scenario.from_dict(result["scenario_spec"], source=f"{result_path} (scenario_spec)")
+    raise UsageProblem(f"{result_path}: scenario_spec: missing; pass --scenario FILE")
+
+
+# -- commands --------------------------------------------------------------------------------
+
+ScenarioArg = Annotated[Path, typer.Argument(help="Scenario JSON file.", show_default=False)]
+
+
+@app.command()
+def solve(
+    scenario: ScenarioArg,
+    algo: Annotated[
+        str, typer.Option(help="Algorithm plugin name.", autocompletion=_complete_algorithm)
+    ] = "hgsa",
+    seed: Annotated[int, typer.Option(help="Seed of every random choice.")] = 0,
+    max_evals: Annotated[int | None, typer.Option(min=1, help="Evaluation budget.")] = None,
+    stall: Annotated[
+        int, typer.Option(min=1, help="Stop after this many generations without improvement.")
+    ] = 20,
+    max_generations: Annotated[int, typer.Option(min=1, help="Cap on generations.")] = 200,
+    option: Annotated[
+        list[str] | None, typer.Option("--option", "-o", help="Algorithm option key=value.")
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Write the result JSON here.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Draw the path figure here (.png/.svg).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON.")] = False,
+):
+    """Tune the field's seven parameters for SCENARIO and report the best path."""
+    with _reported():
+        from navopt.scenario import Scenario
+        from navopt.solve import solve as run
+
+        spec = Scenario.load(scenario)
+        options = _parse_options(option)
+        _output_file(out, "--out")
+        _output_file(plot, "--plot")
+        with _progress(f"{spec.name} · {algo}") as report:
+            result = run(
+                spec,
+                algo,
+                seed=seed,
+                options=options,
+                max_evals=max_evals,
+                stall_generations=stall,
+                max_generations=max_generations,
+                progress=report,
+            )
+        document = {**result.to_dict(), "scenario_spec": spec.to_dict()}
+        if out is not None:
+            from navopt.files import write_json
+
+            write_json(out, document)
+        if plot is not None:
+            from navopt.plot import result_figure, save
+
+            save(result_figure(document, spec), plot)
+        if as_json:
+            typer.echo(json.dumps(document))
+        else:
+            typer.echo(_summary(result))
+
+
+def _summary(result) -> str:
+    m = result.metrics
+    state = "reached the goal" if result.reached else "did NOT reach the goal"
+    state += " with a collision" if result.collision else " collision-free"
+    params = ", ".join(f"{k}={v:.4g}" for k, v in result.params.to_dict().items())
+    return (
+        f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}\n"
+        f"  fitness {result.fitness:.4f}   length {m['length']:.2f}   rd_back {m['rd_back']}   "
+        f"d_min {m['d_min']:.3f}   mean clearance {m['mean_clearance']:.3f}\n"
+        f"  params  {params}\n"
+        f"  {result.evaluations} evaluations, {result.generations} generations "
+        f"({result.stop_reason}), {result.time_s:.2f} s"
+    )
+
+
+@contextmanager
+def _progress(label: str):
+    """A live line on stderr (generation, evaluations, best fitness) when stderr is a terminal."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(label)
+
+        def report(p):
+            bar.update(
+                task,
+                description=f"{label} · gen {p.generation} · {p.evaluations} evals · "
+                f"best {p.best:.4f}",
+            )
+
+        yield report
+
+
+@app.command()
+def algos(as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False):
+    """List every registered algorithm plugin, broken ones with their reason."""
+    with _reported():
+        from navopt.registry import survey
+
+        rows = []
+        for entry in survey():
+            if isinstance(entry, tuple):
+                found, reason = entry
+                rows.append(
+                    {"name": found.name, "package": found.package, "kind": "broken",
+                     "description": reason, "broken": True}
+                )
+            else:
+                rows.append(
+                    {"name": entry.name, "package": entry.found.package,
+                     "kind": "multi-objective" if entry.multi_objective else "single-objective",
+                     "description": entry.description, "broken": False}
+                )
+        if as_json:
+            typer.echo(json.dumps(rows))
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table("name", "package", "kind", "description")
+        for row in rows:
+            style = "red" if row["broken"] else None
+            table.add_row(row["name"], row["package"], row["kind"], row["description"], style=style)
+        Console().print(table)
+
+
+@app.command()
+def validate(scenario: ScenarioArg):
+    """Check a scenario file; say what is wrong, or describe it."""
+    with _reported():
+        from navopt.scenario import Scenario
+
+        spec = Scenario.load(scenario)
+        xmin, ymin, xmax, ymax = spec.bounds
+        total = (xmax - xmin) * (ymax - ymin)
+        typer.echo(
+            f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
+            f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
+            f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
+            f"start {spec.start} → goal {spec.goal}"
+        )
+
+
+def _params_from_text(text: str):
+    """Seven comma-separated numbers in PARAM_NAMES order, or name=value pairs."""
+    from navopt.params import PARAM_NAMES, FieldParams
+
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    try:
+        if all("=" in p for p in parts):
+            values = {k.strip(): float(v) for k, v in (p.split("=", 1) for p in parts)}
+            if set(values) != set(PARAM_NAMES):
+                raise ValueError(f"give exactly {', '.join(PARAM_NAMES)}")
+            return FieldParams.from_dict(values)
+        if len(parts) != len(PARAM_NAMES):
+            raise ValueError(f"give {len(PARAM_NAMES)} numbers ({', '.join(PARAM_NAMES)})")
+        return FieldParams.from_array([float(p) for p in parts])
+    except ValueError as exc:
+        raise UsageProblem(f"--params {text!r}: {exc}") from None
+
+
+@app.command("field")
+def field_map(
+    scenario: ScenarioArg,
+    plot: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    params: Annotated[
+        str | None, typer.Option(help="7 comma-separated values or name=value pairs.")
+    ] = None,
+    result: Annotated[Path | None, typer.Option(help="Take the params of a result JSON.")] = None,
+):
+    """Draw the vector field with the obstacles, the D1/D2 bands and the path it produces."""
+    with _reported():
+        from navopt.params import FieldParams
+        from navopt.scenario import Scenario
+
+        spec = Scenario.load(scenario)
+        if (params is None) == (result is None):
+            raise UsageProblem("give exactly one of --params and --result")
+        chosen = (
+            _params_from_text(params)
+            if params is not None
+            else FieldParams.from_dict(_load_result(result)["params"])
+        )
+        _output_file(plot, "--plot")
+        from navopt.plot import field_figure, save
+
+        save(field_figure(spec, chosen), plot)
+        typer.echo(f"wrote {plot}")
+
+
+@app.command("plot")
+def plot_result(
+    result: Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")],
+    out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    scenario: Annotated[
+        Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
+    ] = None,
+):
+    """Redraw a saved result."""
+    with _reported():
+        data = _load_result(result)
+        spec = _scenario_of_result(data, result, scenario)
+        _output_file(out, "--out")
+        from navopt.plot import result_figure, save
+
+        save(result_figure(data, spec), out)
+        typer.echo(f"wrote {out}")
+
+
+def _version(value: bool):
+    if value:
+        import navopt
+
+        typer.echo(f"navopt {navopt.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool | None,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
+    ] = None,
+):
+    """navopt: vector-field robot navigation tuned by evolutionary optimisation."""
+
+
+def main() -> None:
+    app()

@@ -1,0 +1,162 @@
+"""The command line, through Typer's CliRunner and through the installed `navopt` executable."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from navopt.cli import app
+from navopt.params import PARAM_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV2 = str(ROOT / "scenarios" / "env2.json")
+FAST = ["--max-evals", "400", "--option", "pop_size=20"]
+
+runner = CliRunner()
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args), env={"COLUMNS": "200"})
+
+
+@pytest.fixture(scope="module")
+def result_file(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("cli") / "result.json"
+    res = invoke("solve", ENV2, "--algo", "hgsa", "--seed", "3", *FAST, "--out", str(out))
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_solve_writes_the_documented_result(result_file):
+    data = json.loads(result_file.read_text())
+    for key in ("scenario", "algorithm", "seed", "params", "fitness", "objectives", "metrics",
+                "reached", "collision", "path", "evaluations", "time_s", "navopt_version"):
+        assert key in data, key
+    assert list(data["params"]) == list(PARAM_NAMES)
+    assert data["algorithm"] == "hgsa" and data["seed"] == 3 and data["scenario"] == "env2"
+    assert data["path"][0] == [2.0, 2.0]
+    assert set(data["objectives"]) == {"length", "smoothness", "safety"}
+    assert not any(p.name.startswith(".result") for p in result_file.parent.iterdir())
+
+
+def test_solve_summary_and_json_output():
+    res = invoke("solve", ENV2, "--algo", "ga", *FAST)
+    assert res.exit_code == 0, res.output
+    assert "fitness" in res.stdout and "evaluations" in res.stdout
+    res = invoke("solve", ENV2, "--algo", "ga", *FAST, "--json")
+    assert res.exit_code == 0
+    doc = json.loads(res.stdout)
+    assert doc["algorithm"] == "ga" and len(doc["path"]) >= 2
+
+
+def test_same_seed_same_result_from_the_cli():
+    a = json.loads(invoke("solve", ENV2, "--algo", "sa", *FAST, "--json").stdout)
+    b = json.loads(invoke("solve", ENV2, "--algo", "sa", *FAST, "--json").stdout)
+    assert a["params"] == b["params"] and a["fitness"] == b["fitness"]
+
+
+def test_algos_lists_builtins():
+    res = invoke("algos", "--json")
+    assert res.exit_code == 0
+    rows = {row["name"]: row for row in json.loads(res.stdout)}
+    assert {"ga", "sa", "hgsa", "nsga2"} <= set(rows)
+    assert rows["nsga2"]["kind"] == "multi-objective"
+    assert rows["hgsa"]["package"] == "navopt"
+    assert "hgsa" in invoke("algos").stdout
+
+
+def test_validate_describes_a_good_scenario():
+    res = invoke("validate", ENV2)
+    assert res.exit_code == 0
+    assert "ok" in res.stdout and "14 obstacles" in res.stdout and "56 edges" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        ("{not json", "invalid JSON"),
+        ('{"name": "x"}', "bounds"),
+        ("[1, 2]", "top level"),
+    ],
+)
+def test_bad_scenario_exits_2_with_one_line(tmp_path, content, needle):
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    for command in (["validate", str(bad)], ["solve", str(bad)]):
+        res = invoke(*command)
+        assert res.exit_code == 2
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(bad) in lines[0] and needle in lines[0]
+        assert "Traceback" not in res.output
+
+
+def test_unknown_algorithm_and_bad_options_exit_2(tmp_path):
+    res = invoke("solve", ENV2, "--algo", "nope")
+    assert res.exit_code == 2 and "unknown algorithm 'nope'" in res.stderr
+    res = invoke("solve", ENV2, "--option", "pop_size=3")
+    assert res.exit_code == 2 and "pop_size" in res.stderr
+    res = invoke("solve", ENV2, "--option", "colour=blue")
+    assert res.exit_code == 2 and "colour" in res.stderr
+    res = invoke("solve", ENV2, "--option", "novalue")
+    assert res.exit_code == 2 and "--option" in res.stderr
+    res = invoke("solve", ENV2, "--max-evals", "0")
+    assert res.exit_code == 2
+    out = tmp_path / "missing" / "r.json"
+    res = invoke("solve", ENV2, *FAST, "--out", str(out))
+    assert res.exit_code == 2 and "--out" in res.stderr and not out.exists()
+
+
+def test_field_and_plot_commands(tmp_path, result_file):
+    fig = tmp_path / "field.png"
+    res = invoke("field", ENV2, "--params", "1,1,1,1,0.5,3,0.5", "--plot", str(fig))
+    assert res.exit_code == 0, res.output
+    assert fig.stat().st_size > 10_000
+    fig2 = tmp_path / "field2.png"
+    res = invoke("field", ENV2, "--result", str(result_file), "--plot", str(fig2))
+    assert res.exit_code == 0 and fig2.exists()
+    redraw = tmp_path / "redraw.png"
+    res = invoke("plot", str(result_file), "--out", str(redraw))
+    assert res.exit_code == 0 and redraw.stat().st_size > 10_000
+
+
+def test_field_and_plot_errors(tmp_path):
+    fig = tmp_path / "f.png"
+    res = invoke("field", ENV2, "--params", "1,2,3", "--plot", str(fig))
+    assert res.exit_code == 2 and "--params" in res.stderr and not fig.exists()
+    res = invoke("field", ENV2, "--plot", str(fig))
+    assert res.exit_code == 2 and "exactly one" in res.stderr
+    broken = tmp_path / "r.json"
+    broken.write_text(json.dumps({"scenario": "env2", "params": {"d1": 1}, "path": []}))
+    res = invoke("plot", str(broken), "--out", str(fig))
+    assert res.exit_code == 2 and str(broken) in res.stderr and "params" in res.stderr
+
+
+def test_version():
+    res = invoke("--version")
+    assert res.exit_code == 0 and res.stdout.startswith("navopt ")
+
+
+def test_installed_command_in_a_subprocess(tmp_path):
+    assert shutil.which("navopt"), "the navopt console script is not installed"
+    env = {**os.environ, "COLUMNS": "200"}
+    out = tmp_path / "r.json"
+    done = subprocess.run(
+        ["navopt", "solve", ENV2, "--algo", "hgsa", *FAST, "--out", str(out)],
+        capture_output=True, text=True, env=env, check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(out.read_text())["reached"] in (True, False)
+    bad = subprocess.run(
+        ["navopt", "validate", str(tmp_path / "absent.json")],
+        capture_output=True, text=True, env=env, check=False,
+    )
+    assert bad.returncode == 2
+    assert bad.stderr.count("\n") == 1 and "absent.json" in bad.stderr
+    usage = subprocess.run(["navopt", "solve"], capture_output=True, text=True, check=False)
+    assert usage.returncode == 2
