@@ -1,0 +1,187 @@
+"""The reference optimum a navigated path is compared against: the shortest collision-free path from
+start to goal, optionally keeping a clearance c from every obstacle and from the bounds walls.
+
+A shortest path among polygons bends only at convex obstacle vertices and leaves each bend along a
+line tangent to the obstacle there, so only tangent segments are tested for visibility (for
+scenarios/env2.json at c = 1, about 1 400 of 450 000 vertex pairs); Dijkstra on what remains gives
+the exact optimum of the polygonal free region.
+
+With c > 0 the obstacles are buffered with QUAD_SEGS segments per quarter circle, the walls move in
+by c, and the buffer distance is c·INFLATION rather than c so that every chord of the buffered
+outline, not just its vertices, keeps at least c from the obstacle. GEOS splits a corner's arc into
+round(angle / quantum) equal chords (quantum = π / (2·QUAD_SEGS)), so one chord can span up to 1.5
+quanta, not 1; a chord spanning φ dips to r·cos(φ / 2), hence
+INFLATION = 1 / cos(3π / (8·QUAD_SEGS)). The optimum then exceeds the true one, which follows
+circular arcs, by at most what the 0.27 % larger radius adds.
+
+Start and goal must lie in that free region: one closer than c to an obstacle (or within the
+buffer's 0.27 % overshoot) or to a wall raises `ValueError` rather than silently leaving the start
+region through the margin, because such a reference would not honour the clearance it claims.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import shapely
+from scipy.sparse import coo_array
+from scipy.sparse.csgraph import dijkstra
+from shapely.geometry.base import BaseGeometry
+
+from navopt.scenario import Scenario
+
+QUAD_SEGS = 16
+# Buffer distance per unit of clearance: the outline then circumscribes the true offset curve.
+INFLATION = 1.0 / math.cos(3 * math.pi / (8 * QUAD_SEGS))
+# Relative slack of the tangent test: keeping a near-tangent pair only costs one visibility test.
+_TANGENT_TOL = 1e-9
+
+
+class NoPathError(ValueError):
+    """Start and goal lie in different components of the free region."""
+
+
+@dataclass(frozen=True)
+class OptimalPath:
+    """The optimum as a polyline from start to goal; `clearance` is measured on `points`, the least
+    distance to any obstacle (inf without obstacles), not the clearance that was asked for."""
+
+    points: np.ndarray
+    length: float
+    clearance: float
+
+
+def shortest_path(scenario: Scenario, clearance: float = 0.0) -> OptimalPath:
+    """The shortest path inside the bounds that keeps at least `clearance` from obstacles and walls
+    (touching them when `clearance` is 0). Results are cached per scenario data and clearance."""
+    if not (math.isfinite(clearance) and clearance >= 0):
+        raise ValueError(f"clearance must be finite and >= 0, got {clearance}")
+    key = (
+        tuple(map(float, scenario.bounds)),
+        tuple(map(float, scenario.start)),
+        tuple(map(float, scenario.goal)),
+        tuple(shapely.to_wkb(scenario.obstacles)),
+    )
+    return _solve(*key, float(clearance))
+
+
+def optimal_length(scenario: Scenario, clearance: float = 0.0) -> float:
+    return shortest_path(scenario, clearance).length
+
+
+@lru_cache(maxsize=128)
+def _solve(
+    bounds: tuple[float, ...],
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    obstacles_wkb: tuple[bytes, ...],
+    clearance: float,
+) -> OptimalPath:
+    obstacles = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))
+    room = _shrunk_box(bounds, clearance)
+    blocked = (
+        shapely.buffer(obstacles, clearance * INFLATION, quad_segs=QUAD_SEGS)
+        if clearance > 0
+        else obstacles
+    )
+    for name, xy in (("start", start), ("goal", goal)):
+        _check_free(name, xy, room, blocked, obstacles, clearance)
+    free = room.difference(blocked)
+    shapely.prepare(free)
+
+    vertices, before, after = _corners(blocked, room)
+    points = np.vstack([start, goal, vertices])
+    first, second = _tangent_pairs(points, before, after)
+    segments = shapely.linestrings(np.stack([points[first], points[second]], axis=1))
+    visible = shapely.covers(free, segments)
+    first, second = first[visible], second[visible]
+
+    weights = np.hypot(*(points[second] - points[first]).T)
+    graph = coo_array((weights, (first, second)), shape=(len(points),) * 2).tocsr()
+    dist, pred = dijkstra(graph, directed=False, indices=0, return_predecessors=True)
+    if not np.isfinite(dist[1]):
+        raise NoPathError(
+            f"no path from start {start} to goal {goal} keeps clearance {clearance} "
+            "from the obstacles and walls"
+        )
+    order = [1]
+    while order[-1] != 0:
+        order.append(pred[order[-1]])
+    path = points[order[::-1]]
+    path.setflags(write=False)  # the cached result is shared between callers
+    return OptimalPath(
+        points=path,
+        length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
+        clearance=float(shapely.distance(shapely.linestrings(path), obstacles))
+        if not obstacles.is_empty
+        else math.inf,
+    )
+
+
+def _shrunk_box(bounds: tuple[float, ...], clearance: float) -> BaseGeometry:
+    xmin, ymin, xmax, ymax = bounds
+    if 2 * clearance >= min(xmax - xmin, ymax - ymin):
+        raise ValueError(f"clearance {clearance} leaves no room inside the bounds {bounds}")
+    return shapely.box(xmin + clearance, ymin + clearance, xmax - clearance, ymax - clearance)
+
+
+def _check_free(
+    name: str,
+    xy: tuple[float, float],
+    room: BaseGeometry,
+    blocked: BaseGeometry,
+    obstacles: BaseGeometry,
+    clearance: float,
+) -> None:
+    point = shapely.Point(xy)
+    if not room.covers(point):
+        raise ValueError(f"{name} {xy} is closer than clearance {clearance} to the bounds walls")
+    if blocked.contains(point):  # a point on the outline is allowed: it is at clearance exactly
+        raise ValueError(
+            f"{name} {xy} is {shapely.distance(point, obstacles):.6g} from an obstacle, within "
+            f"clearance {clearance} (polygonal offset {clearance * INFLATION:.6g})"
+        )
+
+
+def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...]:
+    """Outline vertices of the blocked region that lie in the room, each with its two ring
+    neighbours (the tangent test needs them). Hole rings count: their vertices bound free space."""
+    rings = shapely.get_rings(shapely.get_parts(blocked))
+    if len(rings) == 0:
+        return (np.zeros((0, 2)),) * 3
+    coords = [shapely.get_coordinates(ring)[:-1] for ring in rings]
+    vertices = np.vstack(coords)
+    before = np.vstack([np.roll(c, 1, axis=0) for c in coords])
+    after = np.vstack([np.roll(c, -1, axis=0) for c in coords])
+    inside = shapely.covers(room, shapely.points(vertices))
+    return vertices[inside], before[inside], after[inside]
+
+
+def _tangent_pairs(
+    points: np.ndarray, before: np.ndarray, after: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i < j) whose segment is tangent at each obstacle-vertex end: both ring
+    neighbours of the vertex lie on one side of the line (points 0 and 1, start and goal, are
+    free ends). Only such segments can be edges of a shortest path."""
+    corners = points[2:]
+    dx = points[None, :, 0] - corners[:, None, 0]  # from corner a (row) to point b (column)
+    dy = points[None, :, 1] - corners[:, None, 1]
+    tol = _TANGENT_TOL * (np.abs(dx) + np.abs(dy))  # ≥ the tolerance relative to |b − a|
+    side_before = _side(dx, dy, before - corners)
+    side_after = _side(dx, dy, after - corners)
+    split = ((side_before > tol) & (side_after < -tol)) | (
+        (side_before < -tol) & (side_after > tol)
+    )
+    tangent = np.ones((len(points), len(points)), dtype=bool)
+    tangent[2:] = ~split
+    return np.nonzero(np.triu(tangent & tangent.T, k=1))
+
+
+def _side(dx: np.ndarray, dy: np.ndarray, towards: np.ndarray) -> np.ndarray:
+    """(dx, dy) × u for each row's unit neighbour direction u: its sign says which side u is on."""
+    norm = np.hypot(towards[:, 0], towards[:, 1])
+    unit = towards / np.where(norm > 0, norm, 1.0)[:, None]
+    return dx * unit[:, 1, None] - dy * unit[:, 0, None]

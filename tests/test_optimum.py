@@ -1,0 +1,299 @@
+"""The reference optimum: hand-computed lengths, the measured clearance never below the one asked
+for, and agreement with an unpruned visibility graph (every vertex pair tested) in networkx."""
+
+import math
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from navopt import Scenario, ScenarioError
+from navopt.optimum import INFLATION, QUAD_SEGS, NoPathError, optimal_length, shortest_path
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SQUARE = [[15, 15], [25, 15], [25, 25], [15, 25]]
+
+
+def scenario(obstacles, start=(5, 5), goal=(35, 35), bounds=(0, 0, 40, 40)):
+    return Scenario.from_dict(
+        {
+            "name": "t",
+            "bounds": list(bounds),
+            "start": list(start),
+            "goal": list(goal),
+            "obstacles": obstacles,
+        }
+    )
+
+
+def around_square(c):
+    """Start (5, 5) to goal (35, 35) around the corner (15, 25) of SQUARE kept c away: two tangents
+    of length √(500 − c²) and the arc between their tangent points on the circle of radius c."""
+    half_chord = math.acos(c / math.sqrt(500))
+    arc = math.pi + math.atan(2) - math.atan(0.5) - 2 * half_chord
+    return 2 * math.sqrt(500 - c * c) + c * arc
+
+
+def over_wall(c):
+    """Start (5, 5) to goal (35, 5) over the wall [19, 21] × [0, 30] kept c away: each tangent
+    leaves at angle atan2(25, 14) + asin(c / d) and turns back to horizontal on each arc."""
+    d = math.hypot(14, 25)
+    turn = math.atan2(25, 14) + math.asin(c / d)
+    return 2 * math.sqrt(d * d - c * c) + 2 + 2 * c * turn
+
+
+WALL = [[19, 0], [21, 0], [21, 30], [19, 30]]
+
+
+def test_empty_workspace_is_a_straight_line():
+    s = scenario([], start=(3, 4), goal=(30, 37))
+    for c in (0.0, 2.0):
+        result = shortest_path(s, c)
+        assert result.length == pytest.approx(math.hypot(27, 33), abs=1e-12)
+        assert result.points.tolist() == [[3, 4], [30, 37]]
+        assert result.clearance == math.inf
+
+
+def test_square_goes_round_a_corner():
+    result = shortest_path(scenario([SQUARE]))
+    assert result.length == pytest.approx(2 * math.sqrt(500), abs=1e-12)
+    assert result.points[1].tolist() in ([15, 25], [25, 15])
+    assert result.clearance == 0.0
+
+
+@pytest.mark.parametrize("c", [0.25, 1.0, 3.0])
+def test_square_with_clearance_follows_the_arc(c):
+    """The buffered outline lies between the offset curves at c and c·INFLATION, so the result is
+    bracketed by the exact arc paths at those two radii."""
+    result = shortest_path(scenario([SQUARE]), c)
+    assert around_square(c) - 1e-9 <= result.length <= around_square(c * INFLATION) + 1e-9
+    assert c - 1e-9 <= result.clearance <= c * INFLATION
+
+
+def test_wall_forces_a_detour():
+    result = shortest_path(scenario([WALL], goal=(35, 5)))
+    assert result.length == pytest.approx(2 * math.hypot(14, 25) + 2, abs=1e-12)
+    assert result.points.tolist() == [[5, 5], [19, 30], [21, 30], [35, 5]]
+
+
+@pytest.mark.parametrize("c", [0.5, 2.0])
+def test_wall_with_clearance(c):
+    result = shortest_path(scenario([WALL], goal=(35, 5)), c)
+    assert over_wall(c) - 1e-9 <= result.length <= over_wall(c * INFLATION) + 1e-9
+    assert result.clearance >= c - 1e-9
+
+
+def test_clearance_holds_where_a_corner_gets_one_wide_chord():
+    """GEOS rounds a corner's arc to round(angle / quantum) chords: a turn of 1.45 quanta becomes a
+    single chord spanning 1.45 quanta, the widest there is. The path runs along that chord."""
+    turn = 1.45 * math.pi / (2 * QUAD_SEGS)
+    dx, dy = 10 * math.cos(turn / 2), 10 * math.sin(turn / 2)
+    roof = [[20 - dx, 25 - dy], [20, 25], [20 + dx, 25 - dy], [20, 5]]
+    result = shortest_path(scenario([roof], start=(5, 24), goal=(35, 24)), 1.0)
+    assert result.clearance >= 1.0 - 1e-9
+    assert result.clearance == pytest.approx(INFLATION * math.cos(turn / 2), rel=1e-9)
+
+
+def test_clearance_holds_round_concave_and_acute_obstacles():
+    obstacles = [
+        [[10, 10], [20, 10], [20, 15], [10, 15]],
+        [[25, 20], [32, 22], [28, 30]],
+        [[5, 20], [15, 20], [15, 22], [7, 22], [7, 35], [5, 35]],
+        [[20, 30], [26, 36], [18, 34]],
+    ]
+    for start, goal in [((2, 2), (38, 38)), ((2, 38), (38, 2)), ((10, 28), (38, 10))]:
+        for c in (0.7, 1.5):
+            assert shortest_path(scenario(obstacles, start, goal), c).clearance >= c - 1e-9
+    s = scenario(obstacles, (2, 2), (38, 38))
+    assert optimal_length(s, 0.7) == pytest.approx(unpruned_length(s, 0.7), rel=1e-12)
+
+
+def test_clearance_keeps_off_the_walls():
+    """A wall that leaves a 2-wide gap below the top bound: clearance 0.9 still fits through, and
+    the path stays 0.9 from the top bound, not only from the obstacle."""
+    s = scenario([[[19, 0], [21, 0], [21, 38], [19, 38]]], goal=(35, 5))
+    result = shortest_path(s, 0.9)
+    assert result.points[:, 1].max() <= 40 - 0.9 + 1e-9
+    assert result.clearance >= 0.9 - 1e-9
+    with pytest.raises(NoPathError, match="no path"):
+        shortest_path(s, 1.01)
+
+
+def test_gap_closes_with_clearance():
+    wall = [[[19, 0], [21, 0], [21, 20], [19, 20]], [[19, 21], [21, 21], [21, 40], [19, 40]]]
+    s = scenario(wall, start=(5, 20.5), goal=(35, 20.5))
+    assert optimal_length(s) == pytest.approx(30, abs=1e-12)
+    assert optimal_length(s, 0.4) == pytest.approx(30, abs=1e-12)
+    with pytest.raises(NoPathError):
+        shortest_path(s, 0.6)
+
+
+def test_enclosed_start_has_no_path():
+    room = [
+        [[10, 10], [30, 10], [30, 12], [10, 12]],
+        [[10, 28], [30, 28], [30, 30], [10, 30]],
+        [[10, 11], [12, 11], [12, 29], [10, 29]],
+        [[28, 11], [30, 11], [30, 29], [28, 29]],
+    ]
+    with pytest.raises(NoPathError, match="no path from start"):
+        shortest_path(scenario(room, start=(20, 20), goal=(35, 35)))
+
+
+def test_start_too_close_is_refused():
+    s = scenario([SQUARE], start=(14.5, 14.5))
+    assert optimal_length(s) == pytest.approx(math.hypot(10.5, 0.5) + math.hypot(10, 20))
+    with pytest.raises(ValueError, match="start .* from an obstacle"):
+        shortest_path(s, 1.0)
+    with pytest.raises(ValueError, match="goal .* bounds walls"):
+        shortest_path(scenario([], goal=(39.5, 20)), 1.0)
+    with pytest.raises(ValueError, match="clearance must be"):
+        shortest_path(s, -1.0)
+
+
+def test_reversing_start_and_goal_gives_the_same_length():
+    env2 = Scenario.load(SCENARIOS / "env2.json")
+    flipped = scenario(env2.to_dict()["obstacles"], start=env2.goal, goal=env2.start)
+    for c in (0.0, 1.0):
+        forward, backward = shortest_path(env2, c), shortest_path(flipped, c)
+        assert backward.length == pytest.approx(forward.length, rel=1e-12)
+
+
+def test_obstacle_order_does_not_matter():
+    obstacles = Scenario.load(SCENARIOS / "env2.json").to_dict()["obstacles"]
+    a, b = scenario(obstacles, (2, 2), (38, 38)), scenario(obstacles[::-1], (2, 2), (38, 38))
+    assert optimal_length(a, 1.0) == pytest.approx(optimal_length(b, 1.0), rel=1e-12)
+
+
+def test_cached_result_cannot_be_altered():
+    result = shortest_path(scenario([SQUARE]))
+    assert shortest_path(scenario([SQUARE])) is result
+    with pytest.raises(ValueError, match="read-only"):
+        result.points[0, 0] = 1.0
+
+
+def unpruned_length(s: Scenario, c: float) -> float:
+    """Every pair of outline vertices tested for visibility, no tangent pruning: the reference."""
+    xmin, ymin, xmax, ymax = s.bounds
+    room = shapely.box(xmin + c, ymin + c, xmax - c, ymax - c)
+    blocked = shapely.union_all(s.obstacles)
+    if c > 0:
+        blocked = shapely.buffer(blocked, c * INFLATION, quad_segs=QUAD_SEGS)
+    free = room.difference(blocked)
+    nodes = np.vstack(
+        [s.start, s.goal, shapely.get_coordinates(shapely.get_rings(shapely.get_parts(blocked)))]
+    )
+    nodes = nodes[shapely.covers(room, shapely.points(nodes))]
+    first, second = np.triu_indices(len(nodes), k=1)
+    visible = shapely.covers(free, shapely.linestrings(np.stack([nodes[first], nodes[second]], 1)))
+    graph = nx.Graph()
+    graph.add_nodes_from(range(len(nodes)))
+    for i, j in zip(first[visible], second[visible], strict=True):
+        graph.add_edge(i, j, weight=math.dist(nodes[i], nodes[j]))
+    return nx.shortest_path_length(graph, 0, 1, weight="weight")
+
+
+def test_env2_matches_the_unpruned_graph():
+    env2 = Scenario.load(SCENARIOS / "env2.json")
+    assert optimal_length(env2) == pytest.approx(unpruned_length(env2, 0.0), rel=1e-12)
+
+
+coordinate = st.integers(2, 76).map(lambda k: k / 2)
+side = st.integers(1, 16).map(lambda k: k / 2)
+
+
+@st.composite
+def rectangles_scenario(draw, most=5):
+    rects = []
+    for _ in range(draw(st.integers(0, most))):
+        x, y, w, h = draw(coordinate), draw(coordinate), draw(side), draw(side)
+        rects.append([[x, y], [x + w, y], [x + w, y + h], [x, y + h]])
+    start = (draw(coordinate), draw(coordinate))
+    goal = (draw(coordinate), draw(coordinate))
+    try:
+        return scenario(rects, start, goal)
+    except ScenarioError:  # start or goal inside an obstacle
+        assume(False)
+
+
+def solved_or_skipped(s: Scenario, c: float):
+    try:
+        return shortest_path(s, c)
+    except ValueError:  # no path, or start or goal within c of an obstacle or wall
+        assume(False)
+
+
+@settings(max_examples=70, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(rectangles_scenario(), st.sampled_from([0.0, 0.3, 1.0, 1.7]))
+def test_random_rectangles(s, c):
+    result = solved_or_skipped(s, c)
+    line = shapely.LineString(result.points)
+    assert result.points[0].tolist() == list(s.start)
+    assert result.points[-1].tolist() == list(s.goal)
+    assert result.length >= math.dist(s.start, s.goal) - 1e-9
+    assert result.length == pytest.approx(line.length, rel=1e-12)
+    for poly in s.obstacles:
+        assert not shapely.relate_pattern(poly, line, "T********")  # interiors never meet
+        assert shapely.distance(poly, line) >= c - 1e-9
+    assert result.clearance >= c - 1e-9
+    xmin, ymin, xmax, ymax = s.bounds
+    assert np.all(result.points >= np.array([xmin, ymin]) + c - 1e-9)
+    assert np.all(result.points <= np.array([xmax, ymax]) - c + 1e-9)
+    if c > 0:  # a path that keeps c is a candidate at clearance 0
+        assert result.length >= optimal_length(s) - 1e-9
+
+
+@st.composite
+def triangles_scenario(draw):
+    """Triangles have arbitrary corner angles, which rectangles never exercise: GEOS gives each
+    corner its own number of chords, and the widest chord sets the clearance."""
+    triangles = []
+    for _ in range(draw(st.integers(1, 4))):
+        corners = [(draw(coordinate), draw(coordinate)) for _ in range(3)]
+        assume(shapely.Polygon(corners).area >= 2)
+        triangles.append(corners)
+    try:
+        return scenario(
+            triangles, (draw(coordinate), draw(coordinate)), (draw(coordinate), draw(coordinate))
+        )
+    except ScenarioError:
+        assume(False)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(triangles_scenario(), st.sampled_from([0.4, 1.0]))
+def test_random_triangles_keep_the_clearance(s, c):
+    result = solved_or_skipped(s, c)
+    assert result.clearance >= c - 1e-9
+    assert shapely.distance(shapely.union_all(s.obstacles), shapely.LineString(result.points)) >= (
+        c - 1e-9
+    )
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(rectangles_scenario())
+def test_random_rectangles_match_the_unpruned_graph(s):
+    try:
+        expected = unpruned_length(s, 0.0)
+    except nx.NetworkXNoPath:
+        with pytest.raises(NoPathError):
+            shortest_path(s)
+        return
+    assert optimal_length(s) == pytest.approx(expected, rel=1e-12)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(rectangles_scenario(most=2))
+def test_random_rectangles_with_clearance_match_the_unpruned_graph(s):
+    try:
+        result = shortest_path(s, 0.8)
+    except NoPathError:
+        with pytest.raises(nx.NetworkXNoPath):
+            unpruned_length(s, 0.8)
+        return
+    except ValueError:  # start or goal within the clearance
+        assume(False)
+    assert result.length == pytest.approx(unpruned_length(s, 0.8), rel=1e-9)
