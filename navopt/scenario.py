@@ -244,7 +244,7 @@ def _describe(exc: ValidationError) -> str:
     if err["type"] == "extra_forbidden":
         message = "unknown key"
     elif err["type"] == "missing":
-        message = "missing required key"
+        message = "too few items" if isinstance(err["loc"][-1], int) else "missing required key"
     elif err["type"] == "finite_number":
         message = f"must be a finite number, got {err['input']!r}"
     if message.startswith("Value error, "):

@@ -111,13 +111,29 @@ def segments_touch(x1, y1, x2, y2, x3, y3, x4, y4):
 
 
 @numba.njit(cache=True)
+def point_in_obstacle(x, y, seg, offsets, i):
+    """True if (x, y) is strictly inside obstacle i (crossing-number test; each edge ends at the
+    next edge's exact start vertex)."""
+    inside = False
+    first, last = offsets[i], offsets[i + 1]
+    for j in range(first, last):
+        nxt = j + 1 if j + 1 < last else first
+        ax, ay = seg[j, AX], seg[j, AY]
+        bx, by = seg[nxt, AX], seg[nxt, AY]
+        if (ay > y) != (by > y) and x < ax + (y - ay) * (bx - ax) / (by - ay):
+            inside = not inside
+    return inside
+
+
+@numba.njit(cache=True)
 def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
     """For the polyline through pts[:n]: (number of its segments that touch an obstacle edge or
     leave the closed bounds, least distance from the polyline to any obstacle edge).
 
     Segment-to-edge distance is exact: 0 where they touch, else the least of the four
-    endpoint-to-segment distances. Obstacles whose bounding box is farther than the best
-    distance so far are skipped.
+    endpoint-to-segment distances. A segment that meets no edge of an obstacle but lies inside
+    it (a polyline that starts inside) also counts, with distance 0. Obstacles whose bounding
+    box is farther than the best distance so far are skipped.
     """
     xmin, ymin, xmax, ymax = bounds[0], bounds[1], bounds[2], bounds[3]
     collisions = 0
@@ -139,13 +155,13 @@ def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
             gap = gx * gx + gy * gy
             if gap > 0.0 and gap >= best:
                 continue
+            touched = False
             for j in range(offsets[i], offsets[i + 1]):
                 ax, ay = seg[j, AX], seg[j, AY]
                 bx = ax + seg[j, LEN] * seg[j, UX]
                 by = ay + seg[j, LEN] * seg[j, UY]
                 if segments_touch(x1, y1, x2, y2, ax, ay, bx, by):
-                    hit = True
-                    best = 0.0
+                    touched = True
                     continue
                 d = min(
                     point_edge_dist_sq(x1, y1, seg, j),
@@ -154,5 +170,13 @@ def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
                     point_segment_dist_sq(bx, by, x1, y1, x2, y2),
                 )
                 best = min(best, d)
+            # Touching no edge, the segment is wholly inside or wholly outside the obstacle.
+            if touched or (
+                boxes[i, 0] <= x1 <= boxes[i, 2]
+                and boxes[i, 1] <= y1 <= boxes[i, 3]
+                and point_in_obstacle(x1, y1, seg, offsets, i)
+            ):
+                hit = True
+                best = 0.0
         collisions += hit
     return collisions, math.sqrt(best)
