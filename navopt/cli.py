@@ -79,9 +79,19 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
     return options
 
 
-def _output_file(path: Path | None, option: str) -> Path | None:
-    if path is not None and not path.parent.is_dir():
+def _output_file(path: Path | None, option: str, figure: bool = False) -> Path | None:
+    """Refuse an output path before any work is done, rather than fail after it."""
+    if path is None:
+        return None
+    if not path.parent.is_dir():
         raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
+    if figure:
+        from navopt.plot import FORMATS
+
+        if path.suffix.lower().lstrip(".") not in FORMATS:
+            raise UsageProblem(
+                f"{option} {path}: unsupported figure format (use .{', .'.join(FORMATS)})"
+            )
     return path
 
 
@@ -156,7 +166,7 @@ def solve(
         spec = Scenario.load(scenario)
         options = _parse_options(option)
         _output_file(out, "--out")
-        _output_file(plot, "--plot")
+        _output_file(plot, "--plot", figure=True)
         with _progress(f"{spec.name} · {algo}") as report:
             result = run(
                 spec,
@@ -311,7 +321,7 @@ def field_map(
             if params is not None
             else FieldParams.from_dict(_load_result(result)["params"])
         )
-        _output_file(plot, "--plot")
+        _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
         save(field_figure(spec, chosen), plot)
@@ -330,7 +340,7 @@ def plot_result(
     with _reported():
         data = _load_result(result)
         spec = _scenario_of_result(data, result, scenario)
-        _output_file(out, "--out")
+        _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
 
         save(result_figure(data, spec), out)

@@ -185,3 +185,38 @@ def _side(dx: np.ndarray, dy: np.ndarray, towards: np.ndarray) -> np.ndarray:
     norm = np.hypot(towards[:, 0], towards[:, 1])
     unit = towards / np.where(norm > 0, norm, 1.0)[:, None]
     return dx * unit[:, 1, None] - dy * unit[:, 0, None]
+
+
+def compare(scenario: Scenario, points: np.ndarray, d_min: float) -> dict:
+    """How a navigated path's length compares with the optimum: at clearance 0, and at the
+    path's own clearance (its d_min, capped by the start's and goal's distance to the walls,
+    which the reference must also keep, and shrunk by INFLATION so the reference never keeps
+    more than the path did). Entries that do not apply (a colliding path) are None."""
+    length = float(np.hypot(*np.diff(points, axis=0).T).sum())
+    base = shortest_path(scenario, 0.0)
+    out = {
+        "optimal_length": base.length,
+        "length_ratio": length / base.length,
+        "optimal_path": base.points.tolist(),
+        "reference_clearance": None,
+        "optimal_length_same_clearance": None,
+        "length_ratio_same_clearance": None,
+        "optimal_path_same_clearance": None,
+    }
+    xmin, ymin, xmax, ymax = scenario.bounds
+    walls = min(
+        min(x - xmin, xmax - x, y - ymin, ymax - y) for x, y in (scenario.start, scenario.goal)
+    )
+    c = min(d_min, walls) / INFLATION if math.isfinite(d_min) else walls / INFLATION
+    if d_min > 0:
+        try:
+            same = shortest_path(scenario, c)
+        except ValueError:  # e.g. the clearance closes every passage the path did not need
+            return out
+        out.update(
+            reference_clearance=c,
+            optimal_length_same_clearance=same.length,
+            length_ratio_same_clearance=length / same.length,
+            optimal_path_same_clearance=same.points.tolist(),
+        )
+    return out

@@ -23,6 +23,7 @@ import navopt
 from navopt.algorithms.termination import StallTermination
 from navopt.metrics import measure
 from navopt.navigator import navigate
+from navopt.optimum import compare
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
 from navopt.registry import PluginError, load_plugin
@@ -54,6 +55,7 @@ class SolveResult:
     time_s: float
     stop_reason: str
     history: list[dict[str, float]] = field(default_factory=list)
+    reference: dict[str, Any] = field(default_factory=dict)  # navopt.optimum.compare
     version: str = navopt.__version__
 
     def to_dict(self) -> dict[str, Any]:
@@ -75,6 +77,7 @@ class SolveResult:
             "time_s": self.time_s,
             "stop_reason": self.stop_reason,
             "history": self.history,
+            **self.reference,
         }
 
 
@@ -93,10 +96,82 @@ class _History(Callback):
         if feasible.any():
             self.best = min(self.best, float(F[feasible, 0].min()))
         row = Progress(int(algorithm.n_gen), int(algorithm.evaluator.n_eval), self.best)
-        self.rows.append({"generation": row.generation, "evaluations": row.evaluations,
-                          "best": row.best})
+        self.rows.append(
+            {"generation": row.generation, "evaluations": row.evaluations, "best": row.best}
+        )
         if self.report is not None:
             self.report(row)
+
+
+@dataclass(frozen=True)
+class Optimisation:
+    """The raw outcome of one optimisation run, before `solve` picks its single answer.
+
+    `algorithm` is the pymoo `Algorithm` as it stopped (its `opt` is the final optimum: one
+    individual for the single-objective plugins, the non-dominated set for a multi-objective
+    one); `navopt.pareto` reads the whole set from it.
+    """
+
+    scenario: Scenario
+    algo: str
+    seed: int
+    options: dict[str, Any]
+    multi_objective: bool
+    algorithm: Any  # pymoo Algorithm
+    termination: StallTermination
+    history: list[dict[str, float]]
+    evaluations: int
+    time_s: float
+
+
+def optimise(
+    scenario: Scenario | str | FilePath,
+    algo: str,
+    *,
+    seed: int = 0,
+    options: dict[str, Any] | None = None,
+    max_evals: int | None = None,
+    stall_generations: int = 20,
+    max_generations: int = 200,
+    progress: Callable[[Progress], None] | None = None,
+    multi_objective: bool | None = None,
+) -> Optimisation:
+    """Run the algorithm plugin named `algo` on `scenario` under navopt's stop criterion.
+
+    The problem is multi-objective if the plugin says so (or if `multi_objective` forces it).
+    Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
+    or options it does not accept.
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = Scenario.load(scenario)
+    options = dict(options or {})
+    plugin = load_plugin(algo)
+    try:
+        algorithm = plugin.factory(**options)
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"algorithm {algo!r} rejected its options {options}: {exc}") from exc
+    multi = plugin.multi_objective if multi_objective is None else multi_objective
+    problem = NavigationProblem(scenario, multi_objective=multi)
+    termination = StallTermination(stall_generations, max_generations, max_evals)
+    history = _History(multi, progress)
+
+    started = time.perf_counter()
+    res = minimize(
+        problem, algorithm, termination, seed=seed, callback=history, copy_algorithm=False
+    )
+    elapsed = time.perf_counter() - started
+    return Optimisation(
+        scenario=scenario,
+        algo=algo,
+        seed=seed,
+        options=options,
+        multi_objective=multi,
+        algorithm=res.algorithm,
+        termination=res.algorithm.termination,  # minimize ran on a copy
+        history=history.rows,
+        evaluations=int(res.algorithm.evaluator.n_eval),
+        time_s=elapsed,
+    )
 
 
 def solve(
@@ -115,46 +190,40 @@ def solve(
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
     """
-    if not isinstance(scenario, Scenario):
-        scenario = Scenario.load(scenario)
-    options = dict(options or {})
-    plugin = load_plugin(algo)
-    try:
-        algorithm = plugin.factory(**options)
-    except (TypeError, ValueError) as exc:
-        raise PluginError(f"algorithm {algo!r} rejected its options {options}: {exc}") from exc
-    problem = NavigationProblem(scenario, multi_objective=plugin.multi_objective)
-    termination = StallTermination(stall_generations, max_generations, max_evals)
-    history = _History(plugin.multi_objective, progress)
-
-    started = time.perf_counter()
-    res = minimize(
-        problem, algorithm, termination, seed=seed, callback=history, copy_algorithm=False
+    run = optimise(
+        scenario,
+        algo,
+        seed=seed,
+        options=options,
+        max_evals=max_evals,
+        stall_generations=stall_generations,
+        max_generations=max_generations,
+        progress=progress,
     )
-    elapsed = time.perf_counter() - started
-    termination = res.algorithm.termination  # minimize ran on a copy
-
-    X = np.atleast_2d(res.algorithm.opt.get("X"))
+    scenario = run.scenario
+    X = np.atleast_2d(run.algorithm.opt.get("X"))
     chosen = evaluate(scenario, X)
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)
     best = int(np.argmin(usable if np.isfinite(usable).any() else chosen.fitness))
     params = FieldParams.from_array(X[best])
     path = navigate(scenario, params)
+    metrics = measure(scenario, path)
     return SolveResult(
         scenario=scenario.name,
         algorithm=algo,
         seed=seed,
-        options=options,
+        options=run.options,
         params=params,
         fitness=float(chosen.fitness[best]),
         objectives=dict(zip(OBJECTIVE_NAMES, chosen.objectives[best].tolist(), strict=True)),
-        metrics=measure(scenario, path),
+        metrics=metrics,
         reached=path.reached,
         collision=path.collision,
         path=path.points,
-        evaluations=int(res.algorithm.evaluator.n_eval),
-        generations=termination.generations,
-        time_s=elapsed,
-        stop_reason=termination.reason,
-        history=history.rows,
+        evaluations=run.evaluations,
+        generations=run.termination.generations,
+        time_s=run.time_s,
+        stop_reason=run.termination.reason,
+        history=run.history,
+        reference=compare(scenario, path.points, metrics["d_min"]),
     )
