@@ -20,7 +20,6 @@ from navopt.problem import NavigationProblem, evaluate
 from navopt.scenario import Scenario, ScenarioError
 from navopt.solve import SolveResult, solve
 
-
 __all__ = [
     "PARAM_NAMES",
     "FieldParams",

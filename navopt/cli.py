@@ -155,7 +155,9 @@ def solve(
         list[str] | None, typer.Option("--option", "-o", help="Algorithm option key=value.")
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Write the result JSON here.")] = None,
-    plot: Annotated[Path | None, typer.Option(help="Draw the path figure here (.png/.svg).")] = None,
+    plot: Annotated[
+        Path | None, typer.Option(help="Draw the path figure here (.png/.svg).")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON.")] = False,
 ):
     """Tune the field's seven parameters for SCENARIO and report the best path."""
@@ -242,14 +244,23 @@ def algos(as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] =
             if isinstance(entry, tuple):
                 found, reason = entry
                 rows.append(
-                    {"name": found.name, "package": found.package, "kind": "broken",
-                     "description": reason, "broken": True}
+                    {
+                        "name": found.name,
+                        "package": found.package,
+                        "kind": "broken",
+                        "description": reason,
+                        "broken": True,
+                    }
                 )
             else:
                 rows.append(
-                    {"name": entry.name, "package": entry.found.package,
-                     "kind": "multi-objective" if entry.multi_objective else "single-objective",
-                     "description": entry.description, "broken": False}
+                    {
+                        "name": entry.name,
+                        "package": entry.found.package,
+                        "kind": "multi-objective" if entry.multi_objective else "single-objective",
+                        "description": entry.description,
+                        "broken": False,
+                    }
                 )
         if as_json:
             typer.echo(json.dumps(rows))

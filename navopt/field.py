@@ -23,8 +23,12 @@ import numpy as np
 from navopt.params import FieldParams
 from navopt.workspace import AX, AY, LEN, UX, UY, point_edge_dist_sq
 
+# error_model="numpy": a float division by zero would give inf/nan instead of raising, which
+# spares a test and a branch per division (~14% of a navigation). None can happen in range: there
+# c = d² − D1² > 0 when the foot of the perpendicular is on the edge, and √q(a), √q(b) > 0.
 
-@numba.njit(cache=True, inline="always")
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def edge_integral(x, y, seg, j, d1sq):
     """∫ over edge j of (r − s)/(|r − s|² − D1²)^{3/2} ds at r = (x, y); valid where the distance
     from r to the edge exceeds D1."""
@@ -49,17 +53,22 @@ def edge_integral(x, y, seg, j, d1sq):
     return px * i0 + ux * i1, py * i0 + uy * i1
 
 
-@numba.njit(cache=True)
-def field_at(x, y, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes):
-    """E at (x, y): `attract` = k1·Q_G, `repulse` = k2·Q_o."""
-    ex = 0.0
-    ey = 0.0
+@numba.njit(cache=True, error_model="numpy")
+def attraction_at(x, y, gx, gy, attract):
+    """Eq. 1: constant magnitude `attract` = k1·Q_G towards the goal (zero at the goal)."""
     dgx = gx - x
     dgy = gy - y
     dg = math.sqrt(dgx * dgx + dgy * dgy)
     if dg > 0.0:
-        ex = attract * dgx / dg
-        ey = attract * dgy / dg
+        return attract * dgx / dg, attract * dgy / dg
+    return 0.0, 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes):
+    """Eqs. 2–8: the gated sum over obstacles, `repulse` = k2·Q_o."""
+    ex = 0.0
+    ey = 0.0
     d1sq = d1 * d1
     d2sq = d2 * d2
     for i in range(len(offsets) - 1):
@@ -84,7 +93,15 @@ def field_at(x, y, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes):
     return ex, ey
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def field_at(x, y, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes):
+    """E at (x, y) = attraction + repulsion."""
+    ax, ay = attraction_at(x, y, gx, gy, attract)
+    rx, ry = repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes)
+    return ax + rx, ay + ry
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _field_points(points, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes):
     out = np.empty_like(points)
     for k in range(points.shape[0]):

@@ -1,6 +1,17 @@
 """The navigator of section 3.1: fixed steps of size S_w along the field's direction α (eq. 10),
 from the start until the goal is within Tol or `max_steps` steps are taken.
 
+Stuck detection (always on): the robot is stuck at step k when its net displacement over the
+last STUCK_WINDOW steps is below STUCK_PROGRESS of the distance those steps could cover: it is
+oscillating or circling in a local minimum of the field. `stuck_at` records the first such
+step (-1 if never). The paper's model then simply runs out of steps.
+
+Escape (off by default; `escape=True`, or a scenario's `"escape": true`): from a stuck point
+the field gains a tangential (vortex) component, the repulsion turned by 90 degrees, so the
+robot follows the walls of the trap instead of balancing against them; the sense of rotation
+is the side the repulsion already leans to (counter-clockwise when exactly opposed). Plain
+navigation resumes once the robot is a step closer to the goal than where it got stuck.
+
 `navigate_batch` runs a whole population of parameter vectors in one compiled, parallel call;
 it is the hot loop of every optimiser. `navigate` is the same kernel for one parameter set.
 """
@@ -13,12 +24,15 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from navopt.field import field_at
+from navopt.field import attraction_at, repulsion_at
 from navopt.params import FieldParams
 from navopt.workspace import polyline_clearance
 
 # Parameter columns as the kernel reads them (the order of navopt.params.PARAM_NAMES).
 _Q_GOAL, _K1, _Q_OBS, _K2, _D1, _D2, _STEP = range(7)
+
+STUCK_WINDOW = 20  # steps
+STUCK_PROGRESS = 0.2  # net displacement / (STUCK_WINDOW * S_w) below which the robot is stuck
 
 
 @dataclass(frozen=True)
@@ -29,6 +43,11 @@ class Path:
     reached: bool
     collision: bool
     steps: int
+    stuck_at: int = -1  # first step at which the robot was detected stuck, -1 if never
+
+    @property
+    def stuck(self) -> bool:
+        return self.stuck_at >= 0
 
     @property
     def length(self) -> float:
@@ -42,11 +61,12 @@ class PathBatch:
     points: np.ndarray  # (n, max_steps + 1, 2), rows past a path's end are unspecified
     steps: np.ndarray  # (n,) int64
     reached: np.ndarray  # (n,) bool
+    stuck_at: np.ndarray  # (n,) int64, -1 where never stuck
 
 
-@numba.njit(cache=True)
-def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes):
-    """Fill `out` with the path for parameter row `p`; return (steps, reached)."""
+@numba.njit(cache=True, error_model="numpy")  # as navopt.field: no division can be by zero
+def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes, escape):
+    """Fill `out` with the path for parameter row `p`; return (steps, reached, stuck_at)."""
     x, y = start[0], start[1]
     gx, gy = goal[0], goal[1]
     attract = p[_K1] * p[_Q_GOAL]
@@ -55,68 +75,95 @@ def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes):
     out[0, 0] = x
     out[0, 1] = y
     k = 0
-    reached = math.hypot(x - gx, y - gy) < tol
+    stuck_at = -1
+    vortex = 0.0  # +1 or -1 while escaping: the sense of the tangential component
+    sense = 0.0
+    trapped_gap = 0.0  # distance to the goal where the robot got stuck
+    calm_since = 0  # the step that last started or ended an escape
+    gap = math.hypot(x - gx, y - gy)
+    reached = gap < tol
     while not reached and k < max_steps:
-        ex, ey = field_at(x, y, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes)
-        alpha = math.atan2(ey, ex)
+        ax, ay = attraction_at(x, y, gx, gy, attract)
+        rx, ry = repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes)
+        alpha = math.atan2(ay + ry + vortex * rx, ax + rx - vortex * ry)
         x += step * math.cos(alpha)
         y += step * math.sin(alpha)
         k += 1
         out[k, 0] = x
         out[k, 1] = y
-        reached = math.hypot(x - gx, y - gy) < tol
-    return k, reached
+        gap = math.hypot(x - gx, y - gy)
+        reached = gap < tol
+        if vortex != 0.0:
+            if gap < trapped_gap - step:
+                vortex = 0.0
+                calm_since = k
+        elif k - calm_since >= STUCK_WINDOW:
+            moved = math.hypot(x - out[k - STUCK_WINDOW, 0], y - out[k - STUCK_WINDOW, 1])
+            if moved < STUCK_PROGRESS * STUCK_WINDOW * step:
+                if stuck_at < 0:
+                    stuck_at = k
+                if escape:
+                    if sense == 0.0:
+                        sense = 1.0 if ax * ry - ay * rx >= 0.0 else -1.0
+                    vortex = sense
+                    trapped_gap = gap
+                    calm_since = k
+    return k, reached, stuck_at
 
 
-@numba.njit(cache=True, parallel=True)
-def _navigate_many(X, start, goal, tol, max_steps, seg, offsets, boxes):
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _navigate_many(X, start, goal, tol, max_steps, seg, offsets, boxes, escape):
     n = X.shape[0]
     points = np.empty((n, max_steps + 1, 2))
     steps = np.empty(n, dtype=np.int64)
     reached = np.empty(n, dtype=np.bool_)
+    stuck_at = np.empty(n, dtype=np.int64)
     for k in numba.prange(n):
-        steps[k], reached[k] = _navigate_into(
-            points[k], start, goal, tol, max_steps, X[k], seg, offsets, boxes
+        steps[k], reached[k], stuck_at[k] = _navigate_into(
+            points[k], start, goal, tol, max_steps, X[k], seg, offsets, boxes, escape
         )
-    return points, steps, reached
+    return points, steps, reached, stuck_at
 
 
-def navigate_batch(scenario, X) -> PathBatch:
-    """Navigate every row of `X` ((n, 7) in PARAM_NAMES order) through `scenario`."""
+def _kernel_inputs(scenario, escape: bool | None):
+    e = scenario.edges
+    return (
+        np.asarray(scenario.start, dtype=np.float64),
+        np.asarray(scenario.goal, dtype=np.float64),
+        float(scenario.tolerance),
+        int(scenario.max_steps),
+        e.segments,
+        e.offsets,
+        e.boxes,
+        bool(scenario.escape if escape is None else escape),
+    )
+
+
+def navigate_batch(scenario, X, *, escape: bool | None = None) -> PathBatch:
+    """Navigate every row of `X` ((n, 7) in PARAM_NAMES order) through `scenario`; `escape`
+    overrides the scenario's escape setting."""
     X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, dtype=np.float64)))
     if X.ndim != 2 or X.shape[1] != 7:
         raise ValueError(f"X must have shape (n, 7), got {X.shape}")
-    e = scenario.edges
-    points, steps, reached = _navigate_many(
-        X,
-        np.asarray(scenario.start, dtype=np.float64),
-        np.asarray(scenario.goal, dtype=np.float64),
-        float(scenario.tolerance),
-        int(scenario.max_steps),
-        e.segments,
-        e.offsets,
-        e.boxes,
-    )
-    return PathBatch(points=points, steps=steps, reached=reached)
+    points, steps, reached, stuck_at = _navigate_many(X, *_kernel_inputs(scenario, escape))
+    return PathBatch(points=points, steps=steps, reached=reached, stuck_at=stuck_at)
 
 
-def navigate(scenario, params: FieldParams) -> Path:
+def navigate(scenario, params: FieldParams, *, escape: bool | None = None) -> Path:
     """Navigate one parameter set (the same kernel as `navigate_batch`, without a thread pool)."""
-    e = scenario.edges
-    out = np.empty((scenario.max_steps + 1, 2))
-    steps, reached = _navigate_into(
-        out,
-        np.asarray(scenario.start, dtype=np.float64),
-        np.asarray(scenario.goal, dtype=np.float64),
-        float(scenario.tolerance),
-        int(scenario.max_steps),
-        params.to_array(),
-        e.segments,
-        e.offsets,
-        e.boxes,
+    start, goal, tol, max_steps, seg, offsets, boxes, esc = _kernel_inputs(scenario, escape)
+    out = np.empty((max_steps + 1, 2))
+    steps, reached, stuck_at = _navigate_into(
+        out, start, goal, tol, max_steps, params.to_array(), seg, offsets, boxes, esc
     )
     points = out[: steps + 1].copy()
     collisions, _ = polyline_clearance(
-        points, len(points), e.segments, e.offsets, e.boxes, np.asarray(scenario.bounds, float)
+        points, len(points), seg, offsets, boxes, np.asarray(scenario.bounds, dtype=np.float64)
     )
-    return Path(points=points, reached=bool(reached), collision=collisions > 0, steps=int(steps))
+    return Path(
+        points=points,
+        reached=bool(reached),
+        collision=collisions > 0,
+        steps=int(steps),
+        stuck_at=int(stuck_at),
+    )

@@ -91,7 +91,9 @@ class NavigationProblem(Problem):
         if self.multi_objective:
             out["F"] = ev.objectives
             # Reached iff the gap is negative; keep an unreached path strictly infeasible.
-            reach = np.where(ev.paths.reached, np.minimum(ev.goal_gap, 0.0), np.maximum(ev.goal_gap, 1e-9))
+            reach = np.where(
+                ev.paths.reached, np.minimum(ev.goal_gap, 0.0), np.maximum(ev.goal_gap, 1e-9)
+            )
             out["G"] = np.column_stack([reach, ev.metrics["collisions"]])
         else:
             out["F"] = ev.fitness[:, None]

@@ -55,6 +55,7 @@ class _ScenarioFile(BaseModel):
     max_steps: Annotated[int, Strict()] = Field(default=DEFAULT_MAX_STEPS, gt=0, le=100_000)
     weights: dict[str, Annotated[_Finite, Field(ge=0)]] = Field(default_factory=dict)
     param_bounds: dict[str, tuple[_Finite, _Finite]] = Field(default_factory=dict)
+    escape: Annotated[bool, Strict()] = False
 
     @field_validator("bounds")
     @classmethod
@@ -96,8 +97,10 @@ def _polygon(ring: list[tuple[float, float]], index: int) -> Polygon:
         raise _Located(where, f"needs at least 3 vertices, got {len(ring)}")
     for k in range(len(ring)):
         if ring[k] == ring[k - 1]:
-            what = "first and last vertex are equal (rings are not closed)" if k == 0 else (
-                f"vertices {k - 1} and {k} coincide"
+            what = (
+                "first and last vertex are equal (rings are not closed)"
+                if k == 0
+                else (f"vertices {k - 1} and {k} coincide")
             )
             raise _Located(where, what)
     linear = LinearRing(ring)
@@ -146,6 +149,7 @@ class Scenario:
         default_factory=lambda: dict(DEFAULT_PARAM_BOUNDS)
     )
     description: str = ""
+    escape: bool = False  # the navigator's local-minimum escape (navopt.navigator)
     source: str = "<dict>"
 
     @classmethod
@@ -189,6 +193,7 @@ class Scenario:
             max_steps=spec.max_steps,
             weights={**DEFAULT_WEIGHTS, **spec.weights},
             param_bounds={**_default_bounds(spec.tolerance), **spec.param_bounds},
+            escape=spec.escape,
             source=source,
         )
 
@@ -207,6 +212,7 @@ class Scenario:
             "max_steps": self.max_steps,
             "weights": dict(self.weights),
             "param_bounds": {k: list(v) for k, v in self.param_bounds.items()},
+            "escape": self.escape,
         }
 
     @cached_property

@@ -49,6 +49,7 @@ class SolveResult:
     metrics: dict[str, float]
     reached: bool
     collision: bool
+    stuck: bool  # the navigator detected a local minimum on the way (navopt.navigator)
     path: np.ndarray
     evaluations: int
     generations: int
@@ -71,6 +72,7 @@ class SolveResult:
             "metrics": self.metrics,
             "reached": self.reached,
             "collision": self.collision,
+            "stuck": self.stuck,
             "path": self.path.tolist(),
             "evaluations": self.evaluations,
             "generations": self.generations,
@@ -134,11 +136,10 @@ def optimise(
     stall_generations: int = 20,
     max_generations: int = 200,
     progress: Callable[[Progress], None] | None = None,
-    multi_objective: bool | None = None,
 ) -> Optimisation:
     """Run the algorithm plugin named `algo` on `scenario` under navopt's stop criterion.
 
-    The problem is multi-objective if the plugin says so (or if `multi_objective` forces it).
+    The problem is multi-objective if the plugin says so.
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
     """
@@ -150,7 +151,7 @@ def optimise(
         algorithm = plugin.factory(**options)
     except (TypeError, ValueError) as exc:
         raise PluginError(f"algorithm {algo!r} rejected its options {options}: {exc}") from exc
-    multi = plugin.multi_objective if multi_objective is None else multi_objective
+    multi = plugin.multi_objective
     problem = NavigationProblem(scenario, multi_objective=multi)
     termination = StallTermination(stall_generations, max_generations, max_evals)
     history = _History(multi, progress)
@@ -219,6 +220,7 @@ def solve(
         metrics=metrics,
         reached=path.reached,
         collision=path.collision,
+        stuck=path.stuck,
         path=path.points,
         evaluations=run.evaluations,
         generations=run.termination.generations,
