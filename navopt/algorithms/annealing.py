@@ -87,6 +87,12 @@ class BinaryAnnealingGA(Algorithm):
             raise ValueError(f"cooling must be in (0, 1], got {cooling}")
         if t0 is not None and t0 <= 0:
             raise ValueError(f"t0 must be positive, got {t0}")
+        if not 2 <= bits <= 30:  # checked again by BinaryEncoding; here so solve reports it
+            raise ValueError(f"bits must be between 2 and 30, got {bits}")
+        if sa_moves < 0:
+            raise ValueError(f"sa_moves must be at least 0, got {sa_moves}")
+        if neighbour_scale < 0:
+            raise ValueError(f"neighbour_scale must be non-negative, got {neighbour_scale}")
         self.pop_size = pop_size
         self.bits = bits
         self.genetic = genetic
@@ -181,6 +187,23 @@ class BinaryAnnealingGA(Algorithm):
         self.chromosomes[accept] = candidates[accept]
         self.fitness[accept] = f_new[accept]
 
+    # -- the pymoo population, built only when read ---------------------------------------------
+    # The engine works on `chromosomes` and `fitness`; a pymoo Population of Individuals costs
+    # about as much as the GA step itself, and nothing reads it during a run unless a callback
+    # or the display does. So `pop` is built from the current state on first read after each
+    # generation (the same object until the next generation).
+
+    @property
+    def pop(self):
+        if self._pop_stale:
+            X = self.encoding.decode(self.chromosomes)
+            self._pop = Population.new("X", X, "F", self.fitness[:, None])
+            self._pop_stale = False
+        return self._pop
+
+    @pop.setter
+    def pop(self, value):
+        self._pop, self._pop_stale = value, False
+
     def _sync_population(self):
-        X = self.encoding.decode(self.chromosomes)
-        self.pop = Population.new("X", X, "F", self.fitness[:, None])
+        self._pop_stale = True

@@ -5,6 +5,10 @@ given, `max_evals` (checked after each generation, so the last generation may ov
 "Best" is read from `algorithm.opt`, which every pymoo algorithm maintains: the least constraint
 violation first, then the ideal point of the objectives (the best F for one objective). It
 improves only when it strictly decreases.
+
+An algorithm may also stop itself by setting `force_termination` (pymoo's CMA-ES does when the
+cma package's own tolerances are met); that generation is still counted and `reason` is
+"algorithm" unless one of the criteria above was met in the same generation.
 """
 
 from __future__ import annotations
@@ -27,6 +31,12 @@ class StallTermination(Termination):
         self.stalled = 0
         self.generations = 0
         self.reason = ""
+
+    def update(self, algorithm) -> float:
+        if self.force_termination and not self.reason:
+            self._update(algorithm)  # count the last generation and check the criteria
+            self.reason = self.reason or "algorithm"
+        return super().update(algorithm)
 
     def _update(self, algorithm) -> float:
         self.generations += 1
