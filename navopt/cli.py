@@ -32,8 +32,9 @@ class UsageProblem(ValueError):
 def _user_error_types() -> tuple[type[BaseException], ...]:
     from navopt.registry import PluginError
     from navopt.scenario import ScenarioError
+    from navopt.study import StudyError
 
-    return (ScenarioError, PluginError, UsageProblem)
+    return (ScenarioError, PluginError, StudyError, UsageProblem)
 
 
 @contextmanager
@@ -356,6 +357,141 @@ def plot_result(
 
         save(result_figure(data, spec), out)
         typer.echo(f"wrote {out}")
+
+
+@app.command()
+def pareto(
+    scenario: ScenarioArg,
+    out: Annotated[Path, typer.Option(help="Directory for front.json and front.png.")],
+    seed: Annotated[int, typer.Option(help="Seed (the first one with --seeds).")] = 0,
+    seeds: Annotated[int, typer.Option(min=1, help="Run this many seeds and combine.")] = 1,
+    max_evals: Annotated[int, typer.Option(min=1, help="Evaluation budget per seed.")] = 10_000,
+    pop_size: Annotated[int, typer.Option(min=4, help="NSGA-II population.")] = 100,
+    option: Annotated[
+        list[str] | None, typer.Option("--option", "-o", help="Algorithm option key=value.")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print front.json.")] = False,
+):
+    """The Pareto front of length, smoothness and safety (NSGA-II), feasible paths only."""
+    with _reported():
+        from navopt.files import write_json
+        from navopt.pareto import front_to_json, pareto_study, run_pareto
+        from navopt.scenario import Scenario
+
+        spec = Scenario.load(scenario)
+        if out.exists() and not out.is_dir():
+            raise UsageProblem(f"--out {out}: exists and is not a directory")
+        settings = dict(max_evals=max_evals, pop_size=pop_size, options=_parse_options(option))
+        if seeds == 1:
+            result = run_pareto(spec, seed, **settings)
+        else:
+            result = pareto_study(spec, range(seed, seed + seeds), **settings)
+        out.mkdir(parents=True, exist_ok=True)
+        document = front_to_json(result)
+        write_json(out / "front.json", document)
+        if result.front:
+            import numpy as np
+
+            from navopt.plot import front_figure, save
+
+            objectives = np.array([list(p.objectives.values()) for p in result.front])
+            paths = [p.path for p in result.front]
+            save(front_figure(objectives, paths=paths, scenario=spec), out / "front.png")
+        if as_json:
+            typer.echo(json.dumps(document))
+        else:
+            hv = document["hypervolume"]
+            extra = ""
+            if "hypervolume_mean" in document:
+                extra = (
+                    f" (per seed: mean {document['hypervolume_mean']:.4g}, "
+                    f"std {document['hypervolume_std']:.4g})"
+                )
+            typer.echo(
+                f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
+                f"hypervolume {hv:.4g}{extra}; wrote {out / 'front.json'}"
+            )
+
+
+@app.command()
+def study(
+    scenarios: Annotated[
+        list[Path] | None, typer.Argument(help="Scenario files.", show_default=False)
+    ] = None,
+    algo: Annotated[
+        list[str] | None,
+        typer.Option(help="Algorithm (repeatable).", autocompletion=_complete_algorithm),
+    ] = None,
+    runs: Annotated[int, typer.Option(min=1, help="Runs per scenario and algorithm.")] = 15,
+    store: Annotated[Path, typer.Option(help="SQLite store; rerun to resume.")] = Path("study.db"),
+    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("study"),
+    workers: Annotated[int | None, typer.Option(min=1, help="Local processes.")] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
+    ] = None,
+    max_evals: Annotated[int | None, typer.Option(min=1, help="Budget per run.")] = None,
+    option: Annotated[
+        list[str] | None, typer.Option("--option", "-o", help="Option key=value, all algorithms.")
+    ] = None,
+    paper: Annotated[
+        bool, typer.Option("--paper", help="The paper's Table 1: env1-3 x GA/SA/HGSA x 15 runs.")
+    ] = False,
+):
+    """Many runs (scenarios x algorithms x runs), stored as they finish, then a report."""
+    with _reported():
+        from navopt.study import PAPER_STUDY, run_study, write_report
+
+        if paper:
+            if scenarios or algo or option:
+                raise UsageProblem("--paper defines the scenarios, algorithms and options itself")
+            scenarios, algo, options = (
+                list(PAPER_STUDY.scenarios),
+                list(PAPER_STUDY.algorithms),
+                (PAPER_STUDY.options),
+            )
+        else:
+            if not scenarios or not algo:
+                raise UsageProblem("give at least one SCENARIO and one --algo (or --paper)")
+            options = {"*": _parse_options(option)} if option else {}
+        if store.parent and not store.parent.is_dir():
+            raise UsageProblem(f"--store {store}: directory {store.parent} does not exist")
+        with _study_progress() as report:
+            outcome = run_study(
+                scenarios,
+                algo,
+                runs,
+                store,
+                workers=workers,
+                scheduler=scheduler,
+                options=options,
+                max_evals=max_evals,
+                progress=report,
+            )
+        out.mkdir(parents=True, exist_ok=True)
+        write_report(store, out)
+        typer.echo(outcome.summary())
+        typer.echo(f"report: {out / 'table.md'}")
+
+
+@contextmanager
+def _study_progress():
+    """A progress bar over runs on stderr when it is a terminal, else one line per run."""
+    from navopt.study import print_progress
+
+    if not sys.stderr.isatty():
+        yield print_progress
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        task = bar.add_task("runs", total=None)
+
+        def report(done, total, row):
+            bar.update(task, completed=done, total=total)
+
+        yield report
 
 
 def _version(value: bool):

@@ -1,0 +1,461 @@
+"""The report of a study store: Table 1 of the paper for our runs, a significance test, and three
+figures.
+
+    write_report("study.db", "report/")
+
+writes, each atomically (a temporary file beside it, then os.replace):
+
+- `table.md`, `table.csv`: per scenario and algorithm the runs stored, f* (best fitness),
+  mean, std and median fitness, t_ave (mean run time in seconds), mean evaluations, the success
+  rate (share of runs that reached the goal without collision), the one-sided Mann–Whitney U
+  p-value of "HGSA's fitness is lower than this algorithm's", and the paper's published Table 1
+  values beside ours for reference (not comparable: see `PAPER_NOTE`);
+- `boxplot.png`: fitness per algorithm, one panel per scenario;
+- `convergence.png`: best fitness so far against evaluations, the mean over runs with a ±1 std
+  band per algorithm, one panel per scenario;
+- `best_paths.png`: the best run's path of each algorithm (columns) in each scenario (rows).
+
+Only runs stored with status "ok" enter the statistics; failed runs are counted.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import FormatStrFormatter
+from scipy.stats import mannwhitneyu
+
+from navopt.files import atomic_path, write_text
+from navopt.scenario import Scenario
+from navopt.study import StudyStore
+
+# Zou & Zhu, Table 1: f* (best fitness over 15 runs) and t_ave (mean CPU time, in minutes).
+PAPER_TABLE1: dict[str, dict[str, tuple[float, float]]] = {
+    "env1": {"ga": (291.9517, 4.4501), "sa": (290.0510, 1.7942), "hgsa": (287.3537, 2.5092)},
+    "env2": {"ga": (264.7976, 4.7913), "sa": (263.7880, 1.9054), "hgsa": (261.3471, 3.1549)},
+    "env3": {"ga": (265.5475, 3.4564), "sa": (263.5825, 1.4285), "hgsa": (262.6091, 2.6845)},
+}
+PAPER_NOTE = (
+    "Paper columns: Zou & Zhu's published Table 1 (Matlab on a Pentium PC; t_ave in minutes), "
+    "shown for reference only. The paper publishes neither its fitness weights w1..w4 nor its "
+    "three workspaces: navopt's env1-env3 and default weights are its own, so the fitness values "
+    "and times are not comparable with ours - only the ranking of the algorithms is."
+)
+REFERENCE = "hgsa"
+
+CSV_COLUMNS = (
+    "scenario",
+    "algorithm",
+    "runs",
+    "failed",
+    "best",
+    "mean",
+    "std",
+    "median",
+    "t_ave_s",
+    "evaluations_mean",
+    "success_rate",
+    "p_reference_lower",
+    "paper_best",
+    "paper_t_ave_min",
+)
+
+_COLORS = ["#1f4e9c", "#d95f02", "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d"]
+
+
+@dataclass(frozen=True)
+class Report:
+    out_dir: Path
+    files: dict[str, Path]  # "table.md", "table.csv", "boxplot.png", ... → path
+    summary: list[dict[str, Any]]  # the rows of table.csv
+
+
+# --------------------------------------------------------------------------------------------
+# The table
+
+
+def summarise(
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    scenarios: Sequence[str] | None = None,
+    algorithms: Sequence[str] | None = None,
+    reference: str = REFERENCE,
+) -> list[dict[str, Any]]:
+    """One summary per (scenario, algorithm), in the given (else first-seen) order.
+
+    `p_reference_lower` is the p-value of scipy's one-sided Mann–Whitney U test with H1: the
+    `reference` algorithm's fitness is stochastically lower than this algorithm's (None for the
+    reference itself, or when either side has no run)."""
+    scenarios = list(scenarios or dict.fromkeys(r["scenario"] for r in rows))
+    algorithms = list(algorithms or dict.fromkeys(r["algorithm"] for r in rows))
+    by_cell: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+    for r in rows:
+        by_cell.setdefault((r["scenario"], r["algorithm"]), []).append(r)
+    out = []
+    for scenario in scenarios:
+        ref_fit = _fitness(by_cell.get((scenario, reference), []))
+        for algo in algorithms:
+            cell = by_cell.get((scenario, algo), [])
+            ok = [r for r in cell if r["status"] == "ok"]
+            fit = _fitness(cell)
+            p = None
+            if algo != reference and len(ref_fit) and len(fit):
+                p = float(mannwhitneyu(ref_fit, fit, alternative="less").pvalue)
+            paper = PAPER_TABLE1.get(scenario, {}).get(algo)
+            out.append(
+                {
+                    "scenario": scenario,
+                    "algorithm": algo,
+                    "runs": len(ok),
+                    "failed": len(cell) - len(ok),
+                    "best": float(fit.min()) if len(fit) else None,
+                    "mean": float(fit.mean()) if len(fit) else None,
+                    "std": float(fit.std(ddof=1)) if len(fit) > 1 else None,
+                    "median": float(np.median(fit)) if len(fit) else None,
+                    "t_ave_s": _mean(r["time_s"] for r in ok),
+                    "evaluations_mean": _mean(r["evaluations"] for r in ok),
+                    "success_rate": (
+                        sum(1 for r in ok if r["reached"] and not r["collision"]) / len(ok)
+                        if ok
+                        else None
+                    ),
+                    "p_reference_lower": p,
+                    "paper_best": paper[0] if paper else None,
+                    "paper_t_ave_min": paper[1] if paper else None,
+                }
+            )
+    return out
+
+
+def _fitness(cell) -> np.ndarray:
+    return np.array([r["fitness"] for r in cell if r["status"] == "ok"], dtype=float)
+
+
+def _mean(values) -> float | None:
+    values = [float(v) for v in values]
+    return float(np.mean(values)) if values else None
+
+
+def table_csv(summary: Sequence[Mapping[str, Any]]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in summary:
+        writer.writerow({k: "" if row[k] is None else row[k] for k in CSV_COLUMNS})
+    return buf.getvalue()
+
+
+def _fmt(value, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return format(value, spec)
+
+
+def _p(value) -> str:
+    if value is None:
+        return "–"
+    return f"{value:.2e}" if value < 1e-3 else f"{value:.3f}"
+
+
+def table_markdown(
+    summary: Sequence[Mapping[str, Any]],
+    study: Mapping[str, Any] | None = None,
+    *,
+    reference: str = REFERENCE,
+    title: str = "Study report",
+) -> str:
+    ref = reference.upper()
+    lines = [f"# {title}", ""]
+    if study:
+        stop = (
+            f"best unchanged for {study['stall_generations']} generations, at most "
+            f"{study['max_generations']} generations"
+        )
+        if study.get("max_evals"):
+            stop += f" or {study['max_evals']} evaluations"
+        names = ", ".join(s["name"] for s in study["scenarios"])
+        lines += [
+            f"Scenarios {names}; algorithms {', '.join(study['algorithms'])}; "
+            f"{study['runs']} runs each; stop: {stop}; navopt {study['navopt_version']}.",
+            "",
+            "Options: "
+            + "; ".join(
+                f"{a}: {_options_text(study['options'].get(a, {}))}" for a in study["algorithms"]
+            )
+            + ".",
+            "",
+        ]
+    lines += [
+        f"| Scenario | Algorithm | Runs | Failed | f* | Mean | Std | t_ave (s) | Evaluations "
+        f"| Success | p ({ref} lower) | Paper f* | Paper t_ave (min) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in summary:
+        lines.append(
+            f"| {r['scenario']} | {r['algorithm']} | {r['runs']} | {r['failed']} "
+            f"| {_fmt(r['best'], '.4f')} | {_fmt(r['mean'], '.4f')} | {_fmt(r['std'], '.4f')} "
+            f"| {_fmt(r['t_ave_s'], '.3f')} | {_fmt(r['evaluations_mean'], '.0f')} "
+            f"| {_fmt(r['success_rate'], '.0%')} | {_p(r['p_reference_lower'])} "
+            f"| {_fmt(r['paper_best'], '.4f')} | {_fmt(r['paper_t_ave_min'], '.4f')} |"
+        )
+    lines += [
+        "",
+        "f*: the best fitness (eq. 12, lower is better) over the runs; Mean, Std (sample), over "
+        "the runs; t_ave: mean wall time of one run, in seconds; Evaluations: mean number of "
+        "fitness evaluations; Success: share of runs whose best path reached the goal without "
+        "collision.",
+        "",
+        f"p ({ref} lower): one-sided Mann–Whitney U test (scipy.stats.mannwhitneyu, "
+        f"alternative='less') of H1: {ref}'s fitness is stochastically lower than this "
+        "algorithm's, per scenario.",
+        "",
+        PAPER_NOTE,
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _options_text(options: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sorted(options.items())) or "defaults"
+
+
+# --------------------------------------------------------------------------------------------
+# Figures (plain matplotlib Figures, no pyplot)
+
+
+def _panels(n: int, size=(4.6, 4.2)) -> tuple[Figure, list]:
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig = Figure(figsize=(size[0] * cols, size[1] * rows + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel().tolist()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n]
+
+
+def boxplot_figure(
+    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
+) -> Figure:
+    """Fitness of the ok runs per algorithm, one panel per scenario, runs as dots."""
+    fig, axes = _panels(len(scenarios))
+    rng = np.random.default_rng(0)  # jitter of the dots only
+    for ax, scenario in zip(axes, scenarios, strict=True):
+        data = [
+            _fitness([r for r in rows if r["scenario"] == scenario and r["algorithm"] == a])
+            for a in algorithms
+        ]
+        present = [k for k, d in enumerate(data) if len(d)]
+        if present:
+            ax.boxplot(
+                [data[k] for k in present],
+                positions=[k + 1 for k in present],
+                widths=0.55,
+                showmeans=True,
+                medianprops={"color": "black"},
+                meanprops={"marker": "^", "markerfacecolor": "white", "markeredgecolor": "black"},
+            )
+        for k, d in enumerate(data):
+            ax.scatter(
+                k + 1 + rng.uniform(-0.12, 0.12, len(d)),
+                d,
+                s=14,
+                color=_COLORS[k % len(_COLORS)],
+                alpha=0.75,
+                zorder=3,
+            )
+        ax.set_xticks(range(1, len(algorithms) + 1), [a.upper() for a in algorithms])
+        ax.set_title(f"{scenario} ({sum(map(len, data))} runs)")
+        ax.set_ylabel("fitness (eq. 12, lower is better)")
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle("Fitness of each run per algorithm (box: quartiles, line: median, ▲: mean)")
+    return fig
+
+
+def _curves(results: Sequence[Mapping[str, Any]], grid: np.ndarray) -> np.ndarray:
+    """Best-so-far of each run on an evaluations grid (NaN before its first generation; a
+    finished run keeps its final best)."""
+    table = np.full((len(results), len(grid)), np.nan)
+    for i, res in enumerate(results):
+        hist = res.get("history") or []
+        if not hist:
+            continue
+        xs = np.array([float(h["evaluations"]) for h in hist])
+        ys = np.array([float(h["best"]) for h in hist])
+        ys[~np.isfinite(ys)] = np.nan
+        at = np.searchsorted(xs, grid, side="right") - 1
+        table[i] = np.where(at >= 0, ys[np.clip(at, 0, None)], np.nan)
+    return table
+
+
+def convergence_figure(
+    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
+) -> Figure:
+    """Mean best-so-far fitness against evaluations with a ±1 std band, per algorithm; one
+    panel per scenario. `rows` carry their parsed result (`with_result=True`)."""
+    fig, axes = _panels(len(scenarios), size=(5.2, 4.2))
+    for ax, scenario in zip(axes, scenarios, strict=True):
+        cell_rows = [r for r in rows if r["scenario"] == scenario and r["status"] == "ok"]
+        top = max(
+            (h["evaluations"] for r in cell_rows for h in (r["result"].get("history") or [])),
+            default=0,
+        )
+        grid = np.linspace(0.0, float(top), 300) if top else np.zeros(1)
+        for k, algo in enumerate(algorithms):
+            results = [r["result"] for r in cell_rows if r["algorithm"] == algo]
+            if not results:
+                continue
+            table = _curves(results, grid)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns at the start
+                mean = np.nanmean(table, axis=0)
+                std = np.nanstd(table, axis=0)
+            color = _COLORS[k % len(_COLORS)]
+            ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.18, linewidth=0)
+            ax.plot(
+                grid,
+                mean,
+                color=color,
+                linewidth=1.6,
+                label=f"{algo.upper()} (mean ± std of {len(results)} runs)",
+            )
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
+        ax.tick_params(axis="y", which="minor", labelsize=7.5)
+        ax.set_xlabel("fitness evaluations")
+        ax.set_ylabel("best fitness so far (log scale)")
+        ax.set_title(scenario)
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle("Convergence: best fitness found so far")
+    return fig
+
+
+def best_paths_figure(
+    rows: Sequence[Mapping[str, Any]],
+    scenarios: Mapping[str, Scenario],
+    algorithms: Sequence[str],
+) -> Figure:
+    """The path of each algorithm's best run (columns) in each scenario (rows)."""
+    names = list(scenarios)
+    n_rows, n_cols = len(names), len(algorithms)
+    fig = Figure(figsize=(4.3 * n_cols, 4.3 * n_rows + 0.5), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(n_rows, n_cols, squeeze=False))
+    for i, name in enumerate(names):
+        scenario = scenarios[name]
+        for j, algo in enumerate(algorithms):
+            ax = axes[i, j]
+            ok = [
+                r
+                for r in rows
+                if r["scenario"] == name and r["algorithm"] == algo and r["status"] == "ok"
+            ]
+            _draw_workspace(ax, scenario)
+            if not ok:
+                ax.set_title(f"{name} / {algo.upper()}: no run")
+                continue
+            best = min(ok, key=lambda r: r["fitness"])
+            pts = np.asarray(best["result"]["path"], dtype=float)
+            _draw_path(ax, scenario, pts, _COLORS[j % len(_COLORS)])
+            state = (
+                "reached"
+                if best["reached"] and not best["collision"]
+                else ("collision" if best["collision"] else "not reached")
+            )
+            ax.set_title(
+                f"{name} / {algo.upper()}: f* = {best['fitness']:.3f}\n"
+                f"run {best['run']} (seed {best['seed']}), {state}",
+                fontsize=9.5,
+            )
+    fig.suptitle("Best path of each algorithm per scenario")
+    return fig
+
+
+def _draw_workspace(ax, scenario: Scenario) -> None:
+    try:
+        from navopt.plot import draw_workspace
+    except ImportError:  # pragma: no cover - navopt.plot is part of navopt
+        draw_workspace = None
+    if draw_workspace is not None:
+        draw_workspace(ax, scenario)
+        return
+    from matplotlib.patches import Polygon, Rectangle  # pragma: no cover
+
+    xmin, ymin, xmax, ymax = scenario.bounds  # pragma: no cover
+    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False))
+    for poly in scenario.obstacles:
+        ax.add_patch(Polygon(np.asarray(poly.exterior.coords), facecolor="#9e9e9e"))
+    ax.plot(*scenario.start, "o", color="#1a9850")
+    ax.plot(*scenario.goal, "*", color="#f4a300", markersize=11)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+
+
+def _draw_path(ax, scenario: Scenario, pts: np.ndarray, color: str) -> None:
+    try:
+        from navopt.plot import draw_path
+    except ImportError:  # pragma: no cover
+        ax.plot(pts[:, 0], pts[:, 1], color=color, linewidth=1.2)
+        return
+    draw_path(ax, scenario, pts, color=color, markers=False)
+
+
+def _save(fig: Figure, path: Path, dpi: int) -> None:
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=path.suffix.lstrip("."), dpi=dpi)
+    finally:
+        fig.clear()
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def write_report(
+    store: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    reference: str = REFERENCE,
+    figures: bool = True,
+    dpi: int = 110,
+) -> Report:
+    """Write table.md, table.csv and (with `figures`) boxplot.png, convergence.png and
+    best_paths.png for the study in `store` under `out_dir` (created if missing)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with StudyStore.read(store) as db:
+        study = db.study
+        scenarios = db.scenarios()
+        rows = db.rows(with_result=figures)
+    scenario_names = [s["name"] for s in study["scenarios"]]
+    algorithms = list(study["algorithms"])
+    summary = summarise(rows, scenarios=scenario_names, algorithms=algorithms, reference=reference)
+    files = {"table.md": out / "table.md", "table.csv": out / "table.csv"}
+    write_text(
+        files["table.md"],
+        table_markdown(
+            summary, study, reference=reference, title=f"Study report: {Path(store).name}"
+        ),
+    )
+    write_text(files["table.csv"], table_csv(summary))
+    if figures:
+        for name, make in (
+            ("boxplot.png", lambda: boxplot_figure(rows, scenario_names, algorithms)),
+            ("convergence.png", lambda: convergence_figure(rows, scenario_names, algorithms)),
+            ("best_paths.png", lambda: best_paths_figure(rows, scenarios, algorithms)),
+        ):
+            files[name] = out / name
+            _save(make(), files[name], dpi)
+    return Report(out_dir=out, files=files, summary=summary)

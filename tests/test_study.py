@@ -1,0 +1,509 @@
+"""Studies: seeds, the SQLite store, resuming after SIGKILL, the process pool and a Dask
+cluster giving the same rows, worker deaths, refused stores and the report."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numba
+import pytest
+
+import navopt
+from navopt.registry import find_plugins
+from navopt.study import (
+    PAPER_OPTIONS,
+    PAPER_STUDY,
+    SCHEDULER_TIMEOUT,
+    StudyDefinition,
+    StudyError,
+    StudyStore,
+    load_rows,
+    run_seed,
+    run_study,
+    write_report,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+ENV1 = str(REPO / "scenarios" / "env1.json")
+ENV2 = str(REPO / "scenarios" / "env2.json")
+
+# A small study: 2 scenarios × 2 algorithms × 3 runs, about 0.1 s per run.
+STUDY = {
+    "scenarios": [ENV1, ENV2],
+    "algorithms": ["ga", "hgsa"],
+    "runs": 3,
+    "options": {"*": {"pop_size": 10}},
+    "max_evals": 500,
+}
+N_RUNS = 2 * 2 * 3
+VOLATILE = {"time_s", "worker", "finished_at", "attempts", "result"}
+
+
+def study_kwargs(**overrides):
+    kw = {k: v for k, v in STUDY.items() if k not in ("scenarios", "algorithms", "runs")}
+    kw.update(overrides)
+    return kw
+
+
+def run_small(store, **overrides):
+    args = {**STUDY, **overrides}
+    return run_study(
+        args.pop("scenarios"), args.pop("algorithms"), args.pop("runs"), store, workers=2, **args
+    )
+
+
+def comparable(rows):
+    """Rows without what legitimately differs between executions (time, worker, attempts)."""
+    out = {}
+    for r in rows:
+        result = dict(r["result"])
+        result.pop("time_s")
+        out[(r["scenario"], r["algorithm"], r["run"])] = (
+            {k: v for k, v in r.items() if k not in VOLATILE},
+            result,
+        )
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted study on the local process pool, with its progress calls."""
+    store = tmp_path_factory.mktemp("reference") / "study.db"
+    calls = []
+    outcome = run_small(store, progress=lambda done, total, row: calls.append((done, total, row)))
+    return store, outcome, calls
+
+
+# --------------------------------------------------------------------------------------------
+# Seeds and definitions
+
+
+def test_seed_is_a_documented_hash_of_the_run_identity():
+    digest = hashlib.sha256(b"navopt-study/env1/hgsa/7").digest()
+    assert run_seed("env1", "hgsa", 7) == int.from_bytes(digest[:4], "big") & 0x7FFFFFFF
+    seeds = {run_seed(s, a, r) for s in ("env1", "env2") for a in ("ga", "hgsa") for r in range(50)}
+    assert len(seeds) == 200
+    assert all(0 <= s < 2**31 for s in seeds)
+
+
+def test_paper_study_has_the_papers_settings():
+    assert PAPER_STUDY.runs == 15
+    assert PAPER_STUDY.algorithms == ("ga", "sa", "hgsa")
+    assert [Path(p).name for p in PAPER_STUDY.scenarios] == ["env1.json", "env2.json", "env3.json"]
+    for algo in ("ga", "sa", "hgsa"):
+        assert PAPER_OPTIONS[algo]["pop_size"] == 50
+    for algo in ("ga", "hgsa"):
+        assert PAPER_OPTIONS[algo]["crossover_rate"] == 0.8
+        assert PAPER_OPTIONS[algo]["mutation_rate"] == 0.02
+    for algo in ("sa", "hgsa"):
+        assert PAPER_OPTIONS[algo]["cooling"] == 0.9
+    d = StudyDefinition.build(
+        PAPER_STUDY.scenarios,
+        PAPER_STUDY.algorithms,
+        PAPER_STUDY.runs,
+        options=PAPER_STUDY.options,
+    )
+    d.validate_plugins()
+    assert len(d.keys()) == 135
+
+
+def test_bad_definitions_are_refused(tmp_path):
+    with pytest.raises(StudyError, match="options given for 'sa'"):
+        run_study([ENV1], ["ga"], 1, tmp_path / "a.db", options={"sa": {"cooling": 0.5}})
+    with pytest.raises(StudyError, match="unique"):
+        run_study([ENV1, ENV1], ["ga"], 1, tmp_path / "b.db")
+    with pytest.raises(navopt.registry.PluginError, match="rejected its options"):
+        run_study([ENV1], ["ga"], 1, tmp_path / "c.db", options={"ga": {"cooling": 0.5}})
+    with pytest.raises(navopt.registry.PluginError, match="multi-objective"):
+        run_study([ENV1], ["nsga2"], 1, tmp_path / "d.db")
+    assert not (tmp_path / "a.db").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# The local process pool
+
+
+def test_study_stores_every_run_once_with_its_seed(reference):
+    store, outcome, _ = reference
+    assert (outcome.total, outcome.found, outcome.computed, outcome.failed) == (
+        N_RUNS,
+        0,
+        N_RUNS,
+        0,
+    )
+    assert outcome.complete
+    rows = load_rows(store)
+    assert len(rows) == N_RUNS
+    keys = {(r["scenario"], r["algorithm"], r["run"]) for r in rows}
+    assert len(keys) == N_RUNS
+    for r in rows:
+        assert r["status"] == "ok" and r["attempts"] == 1 and r["error"] is None
+        assert r["seed"] == run_seed(r["scenario"], r["algorithm"], r["run"])
+        assert r["evaluations"] >= 10 and r["time_s"] > 0
+        assert r["length"] > 0 and r["metric_length"] > 0
+    with sqlite3.connect(store) as conn:
+        assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_progress_reports_each_stored_run(reference):
+    _, _, calls = reference
+    assert [c[0] for c in calls] == list(range(1, N_RUNS + 1))
+    assert {c[1] for c in calls} == {N_RUNS}
+    assert all("result" not in c[2] and c[2]["status"] == "ok" for c in calls)
+    assert {"scenario", "algorithm", "run", "seed", "fitness", "time_s"} <= set(calls[0][2])
+
+
+def test_any_run_can_be_recomputed_alone_with_solve(reference):
+    """A stored run equals navopt.solve with its seed in this process, where numba runs its
+    default thread count (the workers use one thread): thread counts do not change results."""
+    store, _, _ = reference
+    rows = load_rows(store, with_result=True)
+    default_threads = numba.get_num_threads()
+    for row in (rows[0], rows[-1]):
+        scenario = ENV1 if row["scenario"] == "env1" else ENV2
+        for threads in {default_threads, 1}:
+            numba.set_num_threads(threads)
+            try:
+                again = navopt.solve(
+                    scenario,
+                    row["algorithm"],
+                    seed=row["seed"],
+                    options={"pop_size": 10},
+                    max_evals=500,
+                ).to_dict()
+            finally:
+                numba.set_num_threads(default_threads)
+            stored = dict(row["result"])
+            assert again.pop("time_s") > 0
+            stored.pop("time_s")
+            assert json.loads(json.dumps(again)) == stored
+
+
+def test_rerun_finds_everything_and_computes_nothing(reference):
+    store, _, _ = reference
+    before = load_rows(store, with_result=True)
+    outcome = run_small(store)
+    assert (outcome.found, outcome.computed) == (N_RUNS, 0)
+    assert load_rows(store, with_result=True) == before
+
+
+def test_a_store_of_another_study_is_refused(reference, tmp_path):
+    store, _, _ = reference
+    cases = [
+        ({"algorithms": ["ga", "sa"]}, "algorithms"),
+        ({"options": {"*": {"pop_size": 12}}}, "options of ga"),
+        ({"max_evals": 600}, "max_evals"),
+        ({"scenarios": [ENV1]}, "scenarios"),
+    ]
+    changed = json.loads(Path(ENV2).read_text())
+    changed["goal"] = [37.0, 38.0]
+    (tmp_path / "env2.json").write_text(json.dumps(changed))
+    cases.append(({"scenarios": [ENV1, str(tmp_path / "env2.json")]}, "scenario contents"))
+    for overrides, what in cases:
+        with pytest.raises(StudyError) as info:
+            run_small(store, **overrides)
+        assert str(store) in str(info.value) and what in str(info.value)
+    assert len(load_rows(store)) == N_RUNS
+
+
+def test_runs_may_grow(reference, tmp_path):
+    store = tmp_path / "grown.db"
+    with sqlite3.connect(reference[0]) as src, sqlite3.connect(store) as dst:
+        src.backup(dst)
+    outcome = run_small(store, runs=4)
+    assert (outcome.total, outcome.found, outcome.computed) == (16, 12, 4)
+    rows = load_rows(store)
+    assert sorted({r["run"] for r in rows}) == [0, 1, 2, 3]
+    with StudyStore.read(store) as db:
+        assert db.study["runs"] == 4
+    # asking for fewer runs than the store records completes the recorded count
+    assert run_small(store, runs=2).total == 16
+
+
+def test_a_store_in_use_is_refused(tmp_path):
+    d = StudyDefinition.build([ENV1], ["ga"], 1)
+    with (
+        StudyStore.create_or_resume(tmp_path / "s.db", d),
+        pytest.raises(StudyError, match="in use"),
+    ):
+        StudyStore.create_or_resume(tmp_path / "s.db", d)
+
+
+def test_not_a_store_is_refused(tmp_path):
+    junk = tmp_path / "junk.db"
+    junk.write_text("not a database at all, just some text " * 50)
+    with pytest.raises(StudyError, match="not a navopt study store"):
+        run_small(junk)
+
+
+# --------------------------------------------------------------------------------------------
+# SIGKILL and resume
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.add(int(entry.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _count(store: Path) -> int:
+    try:
+        with sqlite3.connect(f"file:{store}?mode=ro", uri=True, timeout=1) as conn:
+            return conn.execute("SELECT count(*) FROM runs").fetchone()[0]
+    except sqlite3.Error:
+        return 0
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
+def test_a_killed_study_resumes_to_the_same_rows(reference, tmp_path):
+    store = tmp_path / "killed.db"
+    code = textwrap.dedent(
+        f"""
+        import time
+        from navopt.study import run_study
+        # the pause after each stored run keeps the study running long enough to be killed
+        run_study({STUDY["scenarios"]!r}, {STUDY["algorithms"]!r}, {STUDY["runs"]!r},
+                  {str(store)!r}, workers=2, options={STUDY["options"]!r},
+                  max_evals={STUDY["max_evals"]!r}, progress=lambda *_: time.sleep(0.25))
+        """
+    )
+    driver = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path)
+    children: set[int] = set()
+    deadline = time.monotonic() + 120
+    while _count(store) < 2:
+        assert driver.poll() is None, "the driver ended before it was killed"
+        assert time.monotonic() < deadline
+        children |= _children(driver.pid)
+        time.sleep(0.02)
+    children |= _children(driver.pid)
+    os.kill(driver.pid, signal.SIGKILL)
+    driver.wait()
+    at_kill = _count(store)
+    assert 2 <= at_kill < N_RUNS, f"{at_kill} runs stored when killed"
+    # the pool's workers notice their driver is gone and exit
+    deadline = time.monotonic() + 20
+    while any(_alive(p) for p in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in children if _alive(p)], "orphaned worker processes"
+
+    outcome = run_small(store)
+    assert outcome.found == at_kill
+    assert outcome.computed == N_RUNS - at_kill
+    rows = load_rows(store, with_result=True)
+    assert len(rows) == N_RUNS
+    assert comparable(rows) == comparable(load_rows(reference[0], with_result=True))
+
+
+# --------------------------------------------------------------------------------------------
+# Dask
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=2,
+        processes=True,
+        threads_per_worker=1,
+        dashboard_address="127.0.0.1:0",
+        host="127.0.0.1",
+    ) as cluster:
+        yield cluster
+
+
+def test_a_dask_cluster_stores_the_same_rows(reference, dask_cluster, tmp_path):
+    store = tmp_path / "dask.db"
+    outcome = run_small(store, scheduler=dask_cluster.scheduler_address)
+    assert "Dask" in outcome.executor
+    assert (outcome.computed, outcome.failed) == (N_RUNS, 0)
+    assert comparable(load_rows(store, with_result=True)) == comparable(
+        load_rows(reference[0], with_result=True)
+    )
+
+
+def test_an_unreachable_scheduler_fails_fast(tmp_path):
+    assert SCHEDULER_TIMEOUT == 10
+    address = "tcp://127.0.0.1:1"
+    started = time.monotonic()
+    with pytest.raises(StudyError) as info:
+        run_small(tmp_path / "s.db", runs=1, scheduler=address, scheduler_timeout=2)
+    assert time.monotonic() - started < 10
+    assert address in str(info.value)
+
+
+# --------------------------------------------------------------------------------------------
+# Workers that die or raise
+
+PLUGIN = '''
+import multiprocessing
+import os
+
+from navopt.algorithms.builtin import ga
+
+
+def _in_worker():
+    return multiprocessing.parent_process() is not None
+
+
+def killer_once(*, marker, pop_size=10):
+    """GA whose first build in a worker kills that worker."""
+    if _in_worker() and not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(3)
+    return ga(pop_size=pop_size)
+
+
+def killer_always(*, pop_size=10):
+    """GA that kills every worker that builds it."""
+    if _in_worker():
+        os._exit(3)
+    return ga(pop_size=pop_size)
+
+
+def raiser(*, pop_size=10):
+    """GA that raises in a worker."""
+    if _in_worker():
+        raise RuntimeError("raiser refuses to run in a worker")
+    return ga(pop_size=pop_size)
+'''
+
+
+@pytest.fixture
+def test_plugins(tmp_path, monkeypatch):
+    """Three algorithms registered by a fake installed distribution on sys.path."""
+    site = tmp_path / "site"
+    dist = site / "navopt_testplugins-0.1.dist-info"
+    dist.mkdir(parents=True)
+    (site / "navopt_testplugins.py").write_text(PLUGIN)
+    (dist / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: navopt-testplugins\nVersion: 0.1\n"
+    )
+    (dist / "entry_points.txt").write_text(
+        "[navopt.algorithms]\n"
+        "killer_once = navopt_testplugins:killer_once\n"
+        "killer_always = navopt_testplugins:killer_always\n"
+        "raiser = navopt_testplugins:raiser\n"
+    )
+    monkeypatch.syspath_prepend(str(site))  # spawned workers inherit sys.path
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")]))
+    find_plugins.cache_clear()
+    yield tmp_path
+    find_plugins.cache_clear()
+
+
+def test_a_worker_killed_mid_run_is_retried(test_plugins):
+    marker = test_plugins / "killed-once"
+    store = test_plugins / "retry.db"
+    outcome = run_study(
+        [ENV1],
+        ["ga", "killer_once"],
+        2,
+        store,
+        workers=2,
+        options={"*": {"pop_size": 10}, "killer_once": {"marker": str(marker)}},
+        max_evals=500,
+    )
+    assert marker.exists()
+    assert outcome.retried >= 1 and outcome.failed == 0 and outcome.computed == 4
+    rows = load_rows(store)
+    assert all(r["status"] == "ok" for r in rows)
+    assert max(r["attempts"] for r in rows if r["algorithm"] == "killer_once") == 2
+    for row in rows:  # retried or not, a run is the plain GA run of its seed
+        again = navopt.solve(ENV1, "ga", seed=row["seed"], options={"pop_size": 10}, max_evals=500)
+        assert row["fitness"] == again.fitness
+        assert [row[n] for n in navopt.PARAM_NAMES] == list(again.params.to_dict().values())
+
+
+def test_a_run_that_keeps_killing_workers_or_raises_is_stored_failed(test_plugins):
+    store = test_plugins / "failed.db"
+    outcome = run_study(
+        [ENV1],
+        ["killer_always", "raiser"],
+        1,
+        store,
+        workers=1,
+        max_retries=1,
+        options={"*": {"pop_size": 10}},
+        max_evals=500,
+    )
+    assert (outcome.computed, outcome.failed) == (2, 2)
+    rows = {r["algorithm"]: r for r in load_rows(store)}
+    assert rows["killer_always"]["status"] == "failed"
+    assert "worker process died" in rows["killer_always"]["error"]
+    assert rows["killer_always"]["attempts"] == 2
+    assert rows["raiser"]["status"] == "failed"
+    assert "RuntimeError: raiser refuses" in rows["raiser"]["error"]
+    assert rows["raiser"]["attempts"] == 1
+    report = write_report(store, test_plugins / "report")
+    summary = {r["algorithm"]: r for r in report.summary}
+    assert summary["raiser"]["failed"] == 1 and summary["raiser"]["best"] is None
+
+
+# --------------------------------------------------------------------------------------------
+# The report
+
+
+def test_report_files_and_table(reference, tmp_path):
+    store, _, _ = reference
+    report = write_report(store, tmp_path / "out")
+    names = ["table.md", "table.csv", "boxplot.png", "convergence.png", "best_paths.png"]
+    for name in names:
+        path = tmp_path / "out" / name
+        assert path.is_file() and path.stat().st_size > 100, name
+    for name in names[2:]:
+        assert (tmp_path / "out" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+    with open(tmp_path / "out" / "table.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["scenario"], r["algorithm"]) for r in table] == [
+        ("env1", "ga"),
+        ("env1", "hgsa"),
+        ("env2", "ga"),
+        ("env2", "hgsa"),
+    ]
+    rows = load_rows(store)
+    for r in table:
+        fits = [
+            x["fitness"]
+            for x in rows
+            if x["scenario"] == r["scenario"] and x["algorithm"] == r["algorithm"]
+        ]
+        assert int(r["runs"]) == 3 and int(r["failed"]) == 0
+        assert float(r["best"]) == min(fits)
+        assert float(r["success_rate"]) == 1.0
+        if r["algorithm"] == "ga":
+            assert 0.0 <= float(r["p_reference_lower"]) <= 1.0
+        else:
+            assert r["p_reference_lower"] == ""
+    paper = {("env1", "ga"): "291.9517", ("env2", "hgsa"): "261.3471"}
+    for r in table:
+        if (r["scenario"], r["algorithm"]) in paper:
+            assert r["paper_best"] == paper[(r["scenario"], r["algorithm"])]
+    text = (tmp_path / "out" / "table.md").read_text()
+    assert "291.9517" in text and "not comparable" in text and "Mann–Whitney" in text
+    assert len(report.summary) == 4
