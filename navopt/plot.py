@@ -807,7 +807,7 @@ def result_figure(
     optimal_label = "shortest collision-free path"
     if optimal is None and result.get("optimal_path_same_clearance"):
         optimal = result["optimal_path_same_clearance"]
-        optimal_label = f"shortest path keeping clearance {result['reference_clearance']:.2f}"
+        optimal_label = f"shortest path at clearance {result['reference_clearance']:.2f}"
     history = result.get("history") or []
     algo = str(result.get("algorithm", "?"))
     heading = f"{result.get('scenario', scenario.name)}: best path of {algo.upper()}"
