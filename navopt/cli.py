@@ -360,6 +360,34 @@ def plot_result(
 
 
 @app.command()
+def compare(
+    result: Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")],
+    params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],
+    out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    scenario: Annotated[
+        Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
+    ] = None,
+):
+    """The paper's Fig. 3 beside its Fig. 5: a path with poor parameters and the optimised one."""
+    with _reported():
+        from navopt.navigator import navigate
+        from navopt.params import FieldParams
+
+        data = _load_result(result)
+        spec = _scenario_of_result(data, result, scenario)
+        poor = _params_from_text(params)
+        _output_file(out, "--out", figure=True)
+        from navopt.plot import comparison_figure, save
+
+        good = FieldParams.from_dict(data["params"])
+        figure = comparison_figure(
+            spec, navigate(spec, poor).points, data["path"], params=(poor, good)
+        )
+        save(figure, out)
+        typer.echo(f"wrote {out}")
+
+
+@app.command()
 def pareto(
     scenario: ScenarioArg,
     out: Annotated[Path, typer.Option(help="Directory for front.json and front.png.")],

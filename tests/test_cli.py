@@ -35,8 +35,21 @@ def result_file(tmp_path_factory) -> Path:
 
 def test_solve_writes_the_documented_result(result_file):
     data = json.loads(result_file.read_text())
-    for key in ("scenario", "algorithm", "seed", "params", "fitness", "objectives", "metrics",
-                "reached", "collision", "path", "evaluations", "time_s", "navopt_version"):
+    for key in (
+        "scenario",
+        "algorithm",
+        "seed",
+        "params",
+        "fitness",
+        "objectives",
+        "metrics",
+        "reached",
+        "collision",
+        "path",
+        "evaluations",
+        "time_s",
+        "navopt_version",
+    ):
         assert key in data, key
     assert list(data["params"]) == list(PARAM_NAMES)
     assert data["algorithm"] == "hgsa" and data["seed"] == 3 and data["scenario"] == "env2"
@@ -125,6 +138,17 @@ def test_field_and_plot_commands(tmp_path, result_file):
     assert res.exit_code == 0 and redraw.stat().st_size > 10_000
 
 
+def test_compare_draws_poor_beside_optimised(tmp_path, result_file):
+    fig = tmp_path / "compare.png"
+    res = invoke(
+        "compare", str(result_file), "--params", "5,5,0.1,0.1,0.1,0.5,1", "--out", str(fig)
+    )
+    assert res.exit_code == 0, res.output
+    assert fig.stat().st_size > 10_000
+    res = invoke("compare", str(result_file), "--params", "5,5", "--out", str(fig))
+    assert res.exit_code == 2 and "--params" in res.stderr
+
+
 def test_field_and_plot_errors(tmp_path):
     fig = tmp_path / "f.png"
     res = invoke("field", ENV2, "--params", "1,2,3", "--plot", str(fig))
@@ -148,15 +172,70 @@ def test_installed_command_in_a_subprocess(tmp_path):
     out = tmp_path / "r.json"
     done = subprocess.run(
         ["navopt", "solve", ENV2, "--algo", "hgsa", *FAST, "--out", str(out)],
-        capture_output=True, text=True, env=env, check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
     )
     assert done.returncode == 0, done.stderr
     assert json.loads(out.read_text())["reached"] in (True, False)
     bad = subprocess.run(
         ["navopt", "validate", str(tmp_path / "absent.json")],
-        capture_output=True, text=True, env=env, check=False,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
     )
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "absent.json" in bad.stderr
     usage = subprocess.run(["navopt", "solve"], capture_output=True, text=True, check=False)
     assert usage.returncode == 2
+
+
+def test_pareto_writes_a_feasible_front(tmp_path):
+    out = tmp_path / "pareto"
+    res = invoke("pareto", ENV2, "--out", str(out), "--max-evals", "600", "--pop-size", "20")
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "front.json").read_text())
+    assert doc["front"] and 0 < doc["hypervolume"] <= 1
+    for point in doc["front"]:
+        assert point["reached"] and not point["collision"]
+        assert set(point["objectives"]) == {"length", "smoothness", "safety"}
+    assert (out / "front.png").stat().st_size > 10_000
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    res = invoke("pareto", ENV2, "--out", str(a_file))
+    assert res.exit_code == 2 and "--out" in res.stderr
+
+
+def test_study_runs_resumes_and_refuses_another_definition(tmp_path):
+    store, out = tmp_path / "s.db", tmp_path / "report"
+    args = [
+        "study",
+        ENV2,
+        "--algo",
+        "ga",
+        "--runs",
+        "2",
+        "--store",
+        str(store),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--max-evals",
+        "300",
+        "--option",
+        "pop_size=20",
+    ]
+    res = invoke(*args)
+    assert res.exit_code == 0, res.output
+    assert "2/2 runs stored" in res.stdout and (out / "table.md").exists()
+    res = invoke(*args)
+    assert res.exit_code == 0 and "2 found" in res.stdout
+    res = invoke(*[a if a != "ga" else "sa" for a in args])
+    assert res.exit_code == 2 and str(store) in res.stderr
+    res = invoke("study", "--algo", "ga", "--store", str(store), "--out", str(out))
+    assert res.exit_code == 2 and "SCENARIO" in res.stderr
+    res = invoke("study", "--paper", ENV2, "--store", str(store), "--out", str(out))
+    assert res.exit_code == 2 and "--paper" in res.stderr
