@@ -138,6 +138,10 @@ def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Pat
 # -- commands --------------------------------------------------------------------------------
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario JSON file.", show_default=False)]
+ResultArg = Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")]
+ResultScenarioOption = Annotated[
+    Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
+]
 
 
 @app.command()
@@ -342,11 +346,9 @@ def field_map(
 
 @app.command("plot")
 def plot_result(
-    result: Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")],
+    result: ResultArg,
     out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
-    scenario: Annotated[
-        Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
-    ] = None,
+    scenario: ResultScenarioOption = None,
 ):
     """Redraw a saved result."""
     with _reported():
@@ -361,12 +363,10 @@ def plot_result(
 
 @app.command()
 def compare(
-    result: Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")],
+    result: ResultArg,
     params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],
     out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
-    scenario: Annotated[
-        Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
-    ] = None,
+    scenario: ResultScenarioOption = None,
 ):
     """The paper's Fig. 3 beside its Fig. 5: a path with poor parameters and the optimised one."""
     with _reported():
