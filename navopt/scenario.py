@@ -1,4 +1,4 @@
-"""Scenario files: a workspace (bounds, polygonal obstacles), a start, a goal and the task's settings.
+"""Scenario files: a workspace (bounds, polygonal obstacles), start, goal and the task settings.
 
 `Scenario.load` parses and validates a JSON file (format in docs/scenarios.md); every problem is
 raised as one `ScenarioError` whose message names the file and the offending field, so the CLI can
