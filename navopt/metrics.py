@@ -58,19 +58,60 @@ def _turn_metrics(pts, n):
     return rd_back, cusps, total, biggest
 
 
+@numba.njit(cache=True, inline="always")
+def _obstacle_dist_sq(x, y, seg, offsets, i):
+    """Squared distance from (x, y) to the nearest edge of obstacle i."""
+    best = math.inf
+    for j in range(offsets[i], offsets[i + 1]):
+        best = min(best, point_edge_dist_sq(x, y, seg, j))
+    return best
+
+
 @numba.njit(cache=True)
 def _mean_clearance(pts, n, seg, offsets, boxes):
+    """Mean over pts[:n] of the distance to the nearest obstacle edge.
+
+    A full pass over the obstacles (skipping those whose bounding box is no nearer than the best
+    so far) also leaves `runner`, a lower bound on the distance from that point (the anchor) to
+    every obstacle but the nearest. Distance is 1-Lipschitz, so at a later point p every other
+    obstacle is at least runner − |p − anchor| away: while the previous nearest obstacle is
+    nearer than that (with a margin far above rounding), it is still the nearest and the pass is
+    skipped. The result is the same minimum as a full pass at every point.
+    """
     total = 0.0
+    near = -1  # the nearest obstacle at the previous point
+    runner = 0.0
+    ax = ay = 0.0
     for k in range(n):
         x, y = pts[k, 0], pts[k, 1]
+        first = near
         best = math.inf
+        if near >= 0:
+            best = _obstacle_dist_sq(x, y, seg, offsets, near)
+            moved = math.sqrt((x - ax) * (x - ax) + (y - ay) * (y - ay))
+            bound = runner - moved - 1e-9 * (1.0 + abs(x) + abs(y))
+            if bound > 0.0 and best < bound * bound:
+                total += math.sqrt(best)
+                continue
+        second = math.inf  # lower bound on the squared distance to all obstacles but `near`
         for i in range(len(offsets) - 1):
+            if i == first:
+                continue
             gx = max(boxes[i, 0] - x, 0.0, x - boxes[i, 2])
             gy = max(boxes[i, 1] - y, 0.0, y - boxes[i, 3])
-            if gx * gx + gy * gy >= best:
+            gap = gx * gx + gy * gy
+            if gap >= best:
+                second = min(second, gap)
                 continue
-            for j in range(offsets[i], offsets[i + 1]):
-                best = min(best, point_edge_dist_sq(x, y, seg, j))
+            d = _obstacle_dist_sq(x, y, seg, offsets, i)
+            if d < best:
+                second = min(second, best)
+                best = d
+                near = i
+            else:
+                second = min(second, d)
+        runner = math.sqrt(second)
+        ax, ay = x, y
         total += math.sqrt(best)
     return total / n
 
@@ -137,9 +178,7 @@ def step_index(steps, reached, collision, max_steps):
     """Eq. 11: s_steps if reached collision-free; max_steps + s_steps if reached with a collision;
     2.5·max_steps (the paper's 500 for 200) if the goal was not reached."""
     steps = np.asarray(steps, dtype=float)
-    return np.where(
-        reached, np.where(collision, max_steps + steps, steps), 2.5 * max_steps
-    )
+    return np.where(reached, np.where(collision, max_steps + steps, steps), 2.5 * max_steps)
 
 
 def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps):
@@ -154,7 +193,11 @@ def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps
 def weighted_fitness(terms, weights: dict[str, float]) -> np.ndarray:
     """Eq. 12: w1·f1 + w2·f2 + w3·f3 + w4·f4, weights keyed as in a scenario's `weights`."""
     w = np.array(
-        [weights["length"], weights["smoothness"], weights["min_distance"],
-         weights["safety_distance"]]
+        [
+            weights["length"],
+            weights["smoothness"],
+            weights["min_distance"],
+            weights["safety_distance"],
+        ]
     )
     return terms @ w
