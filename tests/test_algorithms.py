@@ -278,7 +278,8 @@ def test_temperature_after_k_generations(t0):
     _, rows = _run(BinaryAnnealingGA(pop_size=20, sa_moves=1, cooling=0.8, t0=t0), problem, 12)
     n_gen, temperature, _, initial_fitness = rows[0]
     assert n_gen == 1
-    expected_t0 = t0 if t0 is not None else float(np.std(initial_fitness))  # White's rule
+    best_quarter = np.sort(initial_fitness)[:5]  # White's rule on the best quarter of 20
+    expected_t0 = t0 if t0 is not None else float(np.std(best_quarter))
     assert temperature == expected_t0
     for k, (gen, temp, _, _) in enumerate(rows):
         assert gen == k + 1

@@ -59,6 +59,15 @@ def roulette_wheel(fitness: np.ndarray, n: int, rng: np.random.Generator) -> np.
     return rng.choice(len(fitness), size=n, p=p)
 
 
+def initial_temperature(fitness: np.ndarray) -> float:
+    """White's rule (T0 = the spread of the cost) applied to the best quarter of the initial
+    population: the spread of all of it is dominated by penalised failures (eq. 11) and would
+    make the first ~50 generations a random walk. 1.0 if that spread is 0."""
+    best = np.sort(fitness)[: max(2, len(fitness) // 4)]
+    spread = float(np.std(best))
+    return spread if spread > 0 else 1.0
+
+
 class BinaryAnnealingGA(Algorithm):
     """GA, SA or HGSA on a single-objective problem (see the module docstring)."""
 
@@ -117,8 +126,7 @@ class BinaryAnnealingGA(Algorithm):
         )
         self.best_X, self.best_f = None, np.inf
         self.fitness = self._evaluate(self.chromosomes)
-        spread = float(np.std(self.fitness))
-        self.temperature = self.t0 if self.t0 is not None else (spread if spread > 0 else 1.0)
+        self.temperature = self.t0 if self.t0 is not None else initial_temperature(self.fitness)
         return None
 
     def _initialize_advance(self, infills=None, **kwargs):
