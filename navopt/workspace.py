@@ -132,8 +132,8 @@ def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
 
     Segment-to-edge distance is exact: 0 where they touch, else the least of the four
     endpoint-to-segment distances. A segment that meets no edge of an obstacle but lies inside
-    it (a polyline that starts inside) also counts, with distance 0. Obstacles whose bounding
-    box is farther than the best distance so far are skipped.
+    it (a polyline that starts inside) also counts, with distance 0. Obstacles, then edges,
+    whose bounding box is no nearer than the best distance so far are skipped.
     """
     xmin, ymin, xmax, ymax = bounds[0], bounds[1], bounds[2], bounds[3]
     collisions = 0
@@ -160,6 +160,12 @@ def polyline_clearance(pts, n, seg, offsets, boxes, bounds):
                 ax, ay = seg[j, AX], seg[j, AY]
                 bx = ax + seg[j, LEN] * seg[j, UX]
                 by = ay + seg[j, LEN] * seg[j, UY]
+                # Boxes apart by at least the best distance: no touch and nothing nearer.
+                ex = max(min(ax, bx) - hix, 0.0, lox - max(ax, bx))
+                ey = max(min(ay, by) - hiy, 0.0, loy - max(ay, by))
+                edge_gap = ex * ex + ey * ey
+                if edge_gap > 0.0 and edge_gap >= best:
+                    continue
                 if segments_touch(x1, y1, x2, y2, ax, ay, bx, by):
                     touched = True
                     continue
