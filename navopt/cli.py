@@ -80,10 +80,12 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
     return options
 
 
-def _output_file(path: Path | None, option: str, figure: bool = False) -> Path | None:
-    """Refuse an output path before any work is done, rather than fail after it."""
+def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
+    """Refuse an output file before any work is done, rather than fail after it."""
     if path is None:
-        return None
+        return
+    if path.is_dir():
+        raise UsageProblem(f"{option} {path}: is a directory")
     if not path.parent.is_dir():
         raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
     if figure:
@@ -93,7 +95,12 @@ def _output_file(path: Path | None, option: str, figure: bool = False) -> Path |
             raise UsageProblem(
                 f"{option} {path}: unsupported figure format (use .{', .'.join(FORMATS)})"
             )
-    return path
+
+
+def _output_dir(path: Path, option: str) -> None:
+    """Refuse an output directory that cannot be one before any work is done."""
+    if path.exists() and not path.is_dir():
+        raise UsageProblem(f"{option} {path}: exists and is not a directory")
 
 
 def _load_json(path: Path) -> Any:
@@ -119,13 +126,24 @@ def _load_result(path: Path) -> dict[str, Any]:
     if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
         raise UsageProblem(f"{path}: params: must hold exactly {', '.join(PARAM_NAMES)}")
     for name in PARAM_NAMES:
-        if not isinstance(params[name], int | float) or isinstance(params[name], bool):
+        if not _is_number(params[name]):
             raise UsageProblem(f"{path}: params.{name}: must be a number")
+    points = data["path"]
+    if not (
+        isinstance(points, list)
+        and points
+        and all(isinstance(p, list) and len(p) == 2 and all(map(_is_number, p)) for p in points)
+    ):
+        raise UsageProblem(f"{path}: path: must be a non-empty list of [x, y] numbers")
     return data
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Path | None):
-    """The scenario a result refers to: given explicitly, embedded, or scenarios/NAME.json."""
+    """The scenario a result refers to: the --scenario file if given, else the embedded one."""
     from navopt.scenario import Scenario
 
     if scenario is not None:
@@ -142,6 +160,7 @@ ResultArg = Annotated[Path, typer.Argument(help="A result JSON from `navopt solv
 ResultScenarioOption = Annotated[
     Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
 ]
+FigureOption = Annotated[Path, typer.Option(help="Figure file (.png, .svg or .pdf).")]
 
 
 @app.command()
@@ -161,7 +180,7 @@ def solve(
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Write the result JSON here.")] = None,
     plot: Annotated[
-        Path | None, typer.Option(help="Draw the path figure here (.png/.svg).")
+        Path | None, typer.Option(help="Draw the path figure here (.png, .svg or .pdf).")
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result JSON.")] = False,
 ):
@@ -298,7 +317,7 @@ def validate(scenario: ScenarioArg):
 
 
 def _params_from_text(text: str):
-    """Seven comma-separated numbers in PARAM_NAMES order, or name=value pairs."""
+    """Seven positive numbers, comma-separated in PARAM_NAMES order or as name=value pairs."""
     from navopt.params import PARAM_NAMES, FieldParams
 
     parts = [p.strip() for p in text.split(",") if p.strip()]
@@ -307,18 +326,22 @@ def _params_from_text(text: str):
             values = {k.strip(): float(v) for k, v in (p.split("=", 1) for p in parts)}
             if set(values) != set(PARAM_NAMES):
                 raise ValueError(f"give exactly {', '.join(PARAM_NAMES)}")
-            return FieldParams.from_dict(values)
-        if len(parts) != len(PARAM_NAMES):
+            params = FieldParams.from_dict(values)
+        elif len(parts) != len(PARAM_NAMES):
             raise ValueError(f"give {len(PARAM_NAMES)} numbers ({', '.join(PARAM_NAMES)})")
-        return FieldParams.from_array([float(p) for p in parts])
+        else:
+            params = FieldParams.from_array([float(p) for p in parts])
+        if not all(0 < v < float("inf") for v in params.to_array()):
+            raise ValueError("every value must be positive and finite")
     except ValueError as exc:
         raise UsageProblem(f"--params {text!r}: {exc}") from None
+    return params
 
 
 @app.command("field")
 def field_map(
     scenario: ScenarioArg,
-    plot: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    plot: FigureOption,
     params: Annotated[
         str | None, typer.Option(help="7 comma-separated values or name=value pairs.")
     ] = None,
@@ -347,7 +370,7 @@ def field_map(
 @app.command("plot")
 def plot_result(
     result: ResultArg,
-    out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    out: FigureOption,
     scenario: ResultScenarioOption = None,
 ):
     """Redraw a saved result."""
@@ -365,7 +388,7 @@ def plot_result(
 def compare(
     result: ResultArg,
     params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],
-    out: Annotated[Path, typer.Option(help="Figure file (.png/.svg).")],
+    out: FigureOption,
     scenario: ResultScenarioOption = None,
 ):
     """The paper's Fig. 3 beside its Fig. 5: a path with poor parameters and the optimised one."""
@@ -407,8 +430,7 @@ def pareto(
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
-        if out.exists() and not out.is_dir():
-            raise UsageProblem(f"--out {out}: exists and is not a directory")
+        _output_dir(out, "--out")
         settings = dict(max_evals=max_evals, pop_size=pop_size, options=_parse_options(option))
         if seeds == 1:
             result = run_pareto(spec, seed, **settings)
@@ -472,17 +494,14 @@ def study(
         if paper:
             if scenarios or algo or option:
                 raise UsageProblem("--paper defines the scenarios, algorithms and options itself")
-            scenarios, algo, options = (
-                list(PAPER_STUDY.scenarios),
-                list(PAPER_STUDY.algorithms),
-                (PAPER_STUDY.options),
-            )
+            scenarios, algo = list(PAPER_STUDY.scenarios), list(PAPER_STUDY.algorithms)
+            options = PAPER_STUDY.options
         else:
             if not scenarios or not algo:
                 raise UsageProblem("give at least one SCENARIO and one --algo (or --paper)")
             options = {"*": _parse_options(option)} if option else {}
-        if store.parent and not store.parent.is_dir():
-            raise UsageProblem(f"--store {store}: directory {store.parent} does not exist")
+        _output_file(store, "--store")
+        _output_dir(out, "--out")
         with _study_progress() as report:
             outcome = run_study(
                 scenarios,

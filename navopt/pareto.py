@@ -85,9 +85,6 @@ class ParetoResult:
         """(n, 3) array of the front's objectives, columns in OBJECTIVE_NAMES order."""
         return _matrix(self.front)
 
-    def paths(self) -> list[np.ndarray]:
-        return [p.path for p in self.front]
-
 
 @dataclass(frozen=True)
 class ParetoStudy:
@@ -142,6 +139,10 @@ def non_dominated(objectives) -> np.ndarray:
     lt = np.any(F[:, None, :] < F[None, :, :], axis=2)
     dominated = np.any(le & lt, axis=0)  # column j: some row i dominates j
     return ~dominated
+
+
+def _by_objective(values: np.ndarray) -> dict[str, float]:
+    return dict(zip(OBJECTIVE_NAMES, values.tolist(), strict=True))
 
 
 def _matrix(front: Iterable[FrontPoint]) -> np.ndarray:
@@ -201,7 +202,7 @@ def run_pareto(
         points.append(
             FrontPoint(
                 params=params,
-                objectives=dict(zip(OBJECTIVE_NAMES, ev.objectives[k].tolist(), strict=True)),
+                objectives=_by_objective(ev.objectives[k]),
                 reached=bool(ev.paths.reached[k]),
                 collision=bool(ev.collision[k]),
                 path=navigate(scenario, params).points,
@@ -216,7 +217,7 @@ def run_pareto(
         options=run.options,
         front=front,
         hypervolume=hypervolume(_matrix(front), ref),
-        reference=dict(zip(OBJECTIVE_NAMES, ref.tolist(), strict=True)),
+        reference=_by_objective(ref),
         evaluations=run.evaluations,
         generations=run.termination.generations,
         time_s=run.time_s,
@@ -279,7 +280,7 @@ def pareto_study(
         results=results,
         front=front,
         hypervolume=hypervolume(_matrix(front), ref),
-        reference=dict(zip(OBJECTIVE_NAMES, ref.tolist(), strict=True)),
+        reference=_by_objective(ref),
     )
 
 

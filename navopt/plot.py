@@ -20,6 +20,7 @@ import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from itertools import cycle
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -98,34 +99,31 @@ def _as_points(path) -> np.ndarray:
     return pts
 
 
+def _as_path(points: np.ndarray) -> Path:
+    """Points as a `Path`, for navopt.metrics and `Path.length`, which read only the points."""
+    return Path(points, reached=False, collision=False, steps=len(points) - 1)
+
+
 def summarise(scenario: Scenario, path) -> PathSummary:
     """Describe a path (a `Path` or an (n, 2) array) in `scenario`."""
     pts = _as_points(path)
     reached = bool(math.hypot(*(pts[-1] - np.asarray(scenario.goal))) < scenario.tolerance)
-    metrics = measure(scenario, Path(pts, reached=reached, collision=False, steps=len(pts) - 1))
+    metrics = measure(scenario, _as_path(pts))
     collision = metrics["collisions"] > 0
-    nearest = first_hit = None
-    if scenario.obstacles:
-        blocked = shapely.union_all(scenario.obstacles)
+    blocked = shapely.union_all(scenario.obstacles)
+    nearest = None
+    if scenario.obstacles:  # where d_min is attained: navopt.metrics gives only its value
         line = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
         on_path, on_obstacle = shapely.ops.nearest_points(line, blocked)
-        nearest = (
-            np.array(on_path.coords[0]),
-            np.array(on_obstacle.coords[0]),
-            float(line.distance(blocked)),
-        )
-    else:
-        blocked = shapely.GeometryCollection()
-    if collision and len(pts) > 1:
-        first_hit = _first_hit(scenario, pts, blocked)
+        nearest = (np.array(on_path.coords[0]), np.array(on_obstacle.coords[0]), metrics["d_min"])
     return PathSummary(
         points=pts,
         steps=len(pts) - 1,
         reached=reached,
-        collision=bool(collision),
+        collision=collision,
         metrics=metrics,
         nearest=nearest,
-        first_hit=first_hit,
+        first_hit=_first_hit(scenario, pts, blocked) if collision and len(pts) > 1 else None,
     )
 
 
@@ -137,12 +135,11 @@ def _first_hit(scenario: Scenario, pts: np.ndarray, blocked) -> np.ndarray | Non
     if not bad.any():
         return None
     k = int(np.argmax(bad))
-    seg = segments[k]
-    crossing = seg.intersection(shapely.union(shapely.boundary(blocked), box.boundary))
+    walls = box.boundary if blocked.is_empty else shapely.union(blocked.boundary, box.boundary)
+    crossing = segments[k].intersection(walls)
     if crossing.is_empty:
         return pts[k + 1].copy()
-    start = shapely.Point(pts[k])
-    return np.array(shapely.ops.nearest_points(start, crossing)[1].coords[0])
+    return np.array(shapely.ops.nearest_points(shapely.Point(pts[k]), crossing)[1].coords[0])
 
 
 def _fitness(scenario: Scenario, s: PathSummary, params: FieldParams) -> float:
@@ -184,9 +181,8 @@ def _metrics_line(s: PathSummary, fitness: float | None) -> str:
     return "   ".join(parts)
 
 
-def _params_line(params: FieldParams | Mapping[str, float]) -> str:
-    values = params.to_dict() if isinstance(params, FieldParams) else dict(params)
-    return "   ".join(f"{_PARAM_SYMBOLS.get(k, k)} {v:.3g}" for k, v in values.items())
+def _params_line(params: FieldParams) -> str:
+    return "   ".join(f"{_PARAM_SYMBOLS[k]} {v:.3g}" for k, v in params.to_dict().items())
 
 
 def _as_params(params) -> FieldParams | None:
@@ -197,6 +193,20 @@ def _as_params(params) -> FieldParams | None:
 
 # --------------------------------------------------------------------------------------------
 # Axes-level drawing.
+
+
+def _mark(ax: Axes, xy, *, marker: str, size: float, color: str, gid: str, **style) -> None:
+    """One black-edged marker: start, goal, the nearest point ◆ or the first collision ✗."""
+    ax.plot(
+        *xy,
+        marker=marker,
+        markersize=size,
+        markerfacecolor=color,
+        markeredgecolor="black",
+        linestyle="none",
+        gid=gid,
+        **style,
+    )
 
 
 def draw_workspace(ax: Axes, scenario: Scenario, *, extent=None) -> None:
@@ -244,22 +254,12 @@ def draw_workspace(ax: Axes, scenario: Scenario, *, extent=None) -> None:
         )
     )
     start, goal = np.asarray(scenario.start, float), np.asarray(scenario.goal, float)
-    for name, xy, other, marker, color in (
-        ("S", start, goal, "o", START_COLOR),
-        ("G", goal, start, "*", GOAL_COLOR),
+    for name, xy, other, marker, size, color, gid in (
+        ("S", start, goal, "o", 8, START_COLOR, "start"),
+        ("G", goal, start, "*", 11, GOAL_COLOR, "goal"),
     ):
-        ax.plot(
-            *xy,
-            marker=marker,
-            markersize=11 if marker == "*" else 8,
-            markerfacecolor=color,
-            markeredgecolor="black",
-            linestyle="none",
-            zorder=6,
-            label="_nolegend_",
-            gid="start" if name == "S" else "goal",
-        )
-        away = xy - other
+        _mark(ax, xy, marker=marker, size=size, color=color, gid=gid, zorder=6, label="_nolegend_")
+        away = xy - other  # the letter sits on the side away from the other end
         away = away / (np.linalg.norm(away) or 1.0) * 11.0
         ax.annotate(
             name,
@@ -330,44 +330,29 @@ def draw_path(
             label="_nolegend_",
             gid="nearest-link",
         )
-        ax.plot(
-            *on_path,
+        label = f"nearest point to the obstacles ($d_{{min}}$ = {dist:.3f})"
+        _mark(
+            ax,
+            on_path,
             marker="D",
-            markersize=7,
-            markerfacecolor=NEAREST_COLOR,
-            markeredgecolor="black",
-            linestyle="none",
-            zorder=7,
-            label=f"nearest point to the obstacles ($d_{{min}}$ = {dist:.3f})",
+            size=7,
+            color=NEAREST_COLOR,
             gid="nearest",
+            zorder=7,
+            label=label,
         )
     if s.first_hit is not None:
-        ax.plot(
-            *s.first_hit,
+        _mark(
+            ax,
+            s.first_hit,
             marker="X",
-            markersize=12,
-            markerfacecolor=NEAREST_COLOR,
-            markeredgecolor="black",
-            linestyle="none",
+            size=12,
+            color=NEAREST_COLOR,
+            gid="collision",
             zorder=7,
             label="first collision",
-            gid="collision",
         )
     return s
-
-
-def _draw_optimal(ax: Axes, optimal, label: str) -> None:
-    pts = _as_points(optimal)
-    ax.plot(
-        pts[:, 0],
-        pts[:, 1],
-        color=OPTIMAL_COLOR,
-        linestyle="--",
-        linewidth=1.3,
-        zorder=3,
-        label=label,
-        gid="optimal",
-    )
 
 
 def _legend_below(ax: Axes, *, ncol: int = 2, title: str | None = None) -> None:
@@ -391,41 +376,46 @@ def _path_panel(
     scenario: Scenario,
     path,
     *,
-    title: str | None,
-    metrics: Mapping[str, float] | None,
-    fitness: float | None,
-    params,
-    optimal,
-    label: str,
-    color: str = PATH_COLOR,
-    outcome_in_label: bool = True,
+    heading: str,
+    params=None,
+    fitness: float | None = None,
+    metrics: Mapping[str, float] | None = None,
+    optimal=None,
     optimal_label: str = "shortest collision-free path",
-) -> PathSummary:
+    label: str = "path",
+    color: str = PATH_COLOR,
+    outcome_in_title: bool = False,
+) -> None:
+    """A workspace panel of one path: titled with `heading` and the path's fitness and metrics,
+    what happened in the path's legend entry (or in the title), the parameters as the legend's
+    title, and `optimal` dashed."""
     params = _as_params(params)
     s = summarise(scenario, path)
     if metrics:
         s = replace(s, metrics={**s.metrics, **metrics})
     if fitness is None and params is not None:
         fitness = _fitness(scenario, s, params)
-    extent = s.points if optimal is None else np.vstack([s.points, _as_points(optimal)])
-    draw_workspace(ax, scenario, extent=extent)
-    draw_path(
-        ax,
-        scenario,
-        s.points,
-        label=f"{label}: {outcome(s, scenario.max_steps)}" if outcome_in_label else label,
-        color=color,
-        summary=s,
-    )
-    if optimal is not None:
-        opt = _as_points(optimal)
-        length = float(np.hypot(*np.diff(opt, axis=0).T).sum())
-        _draw_optimal(ax, opt, f"{optimal_label} (length {length:.2f})")
-    heading = title if title is not None else f"{scenario.name}: navigated path"
+    happened = outcome(s, scenario.max_steps)
+    if outcome_in_title:
+        heading = f"{heading}: {happened}"
+    else:
+        label = f"{label}: {happened}"
+    opt = None if optimal is None else _as_points(optimal)
+    draw_workspace(ax, scenario, extent=s.points if opt is None else np.vstack([s.points, opt]))
+    draw_path(ax, scenario, s.points, label=label, color=color, summary=s)
+    if opt is not None:
+        ax.plot(
+            opt[:, 0],
+            opt[:, 1],
+            color=OPTIMAL_COLOR,
+            linestyle="--",
+            linewidth=1.3,
+            zorder=3,
+            label=f"{optimal_label} (length {_as_path(opt).length:.2f})",
+            gid="optimal",
+        )
     ax.set_title(f"{heading}\n{_metrics_line(s, fitness)}", fontsize=11)
-    legend = None if params is None else f"parameters:  {_params_line(params)}"
-    _legend_below(ax, title=legend)
-    return s
+    _legend_below(ax, title=None if params is None else f"parameters:  {_params_line(params)}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -457,15 +447,14 @@ def path_figure(
     of `metrics` override them); with `params` and no `fitness` the fitness is eq. 12 of the
     path. `optimal` (a polyline) is drawn dashed for reference."""
     fig = _new_figure(WORKSPACE_SIZE)
-    ax = fig.add_subplot()
     _path_panel(
-        ax,
+        fig.add_subplot(),
         scenario,
         path_points,
-        title=title,
-        metrics=metrics,
-        fitness=fitness,
+        heading=title if title is not None else f"{scenario.name}: navigated path",
         params=params,
+        fitness=fitness,
+        metrics=metrics,
         optimal=optimal,
         label=label,
     )
@@ -484,30 +473,19 @@ def comparison_figure(
     """The paper's Fig. 3 (a path with poor parameters) beside its Fig. 5 (an optimised path),
     each panel titled with what happened. `params` (poor, good) adds each path's fitness."""
     fig = _new_figure((13.0, 7.6))
-    axes = [sub.add_subplot() for sub in fig.subfigures(1, 2)]
-    for ax, pts, name, p, color, tag in zip(
-        axes,
-        (poor_points, good_points),
-        labels,
-        params,
-        (POOR_COLOR, PATH_COLOR),
-        "ab",
-        strict=True,
-    ):
-        s = summarise(scenario, pts)
-        panel_title = f"({tag}) {name.capitalize()}: {outcome(s, scenario.max_steps)}"
+    panels = zip(
+        fig.subfigures(1, 2), (poor_points, good_points), labels, params, "ab", strict=True
+    )
+    for sub, pts, name, p, tag in panels:
         _path_panel(
-            ax,
+            sub.add_subplot(),
             scenario,
             pts,
-            title=panel_title,
-            metrics=None,
-            fitness=None,
+            heading=f"({tag}) {name.capitalize()}",
             params=p,
-            optimal=None,
             label=name,
-            color=color,
-            outcome_in_label=False,
+            color=POOR_COLOR if tag == "a" else PATH_COLOR,
+            outcome_in_title=True,
         )
     fig.suptitle(title or f"{scenario.name}: poor versus optimised field parameters", fontsize=13)
     return fig
@@ -543,7 +521,6 @@ def field_figure(
     if hi - lo < 0.5:  # a near-uniform magnitude should look uniform, not like a full range
         mid = 0.5 * (lo + hi)
         lo, hi = mid - 0.25, mid + 0.25
-    color = np.where(bad, lo, logmag)
 
     fig = _new_figure((8.2, 7.8))
     ax = fig.add_subplot()
@@ -552,7 +529,7 @@ def field_figure(
         ys,
         u,
         v,
-        color=color,
+        color=np.where(bad, lo, logmag),
         cmap="Greys",
         norm=Normalize(lo - 0.35 * (hi - lo), hi),  # keep the weakest lines visible
         density=1.6,
@@ -564,42 +541,49 @@ def field_figure(
     bar = fig.colorbar(stream.lines, ax=ax, shrink=0.75, pad=0.02)
     bar.set_label("log$_{10}$ |E|  (streamlines show the direction only)")
     frame = Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, transform=ax.transData)
-    for band, dist, color_, style in (
-        ("D1", params.d1, D1_COLOR, "--"),
-        ("D2", params.d2, D2_COLOR, (0, (5, 3))),
+    for band, symbol, dist, color, style, meaning in (
+        ("D1", "$D_1$", params.d1, D1_COLOR, "--", "singular distance of the repulsion"),
+        ("D2", "$D_2$", params.d2, D2_COLOR, (0, (5, 3)), "range of the repulsion"),
     ):
-        what = "singular distance of the repulsion" if band == "D1" else "range of the repulsion"
         for i, poly in enumerate(scenario.obstacles):
             for part in shapely.get_parts(poly.buffer(dist).boundary):
                 c = np.asarray(part.coords)
                 (line,) = ax.plot(
                     c[:, 0],
                     c[:, 1],
-                    color=color_,
+                    color=color,
                     linestyle=style,
                     linewidth=1.2,
                     zorder=3,
                     gid=f"band-{band}",
-                    label=f"${band[0]}_{band[1]}$ = {dist:.3g}: {what}" if i == 0 else "_nolegend_",
+                    label=f"{symbol} = {dist:.3g}: {meaning}" if i == 0 else "_nolegend_",
                 )
                 line.set_clip_path(frame)  # a band outside the bounds is moot
-    path = navigate(scenario, params) if path_points is None else path_points
-    s = summarise(scenario, path)
-    draw_workspace(ax, scenario, extent=s.points)
-    draw_path(ax, scenario, s.points, label=f"path: {outcome(s, scenario.max_steps)}", summary=s)
-    fitness = _fitness(scenario, s, params)
-    heading = title or f"{scenario.name}: vector field and the path it produces"
-    ax.set_title(f"{heading}\n{_metrics_line(s, fitness)}", fontsize=11)
-    _legend_below(ax, title=f"parameters:  {_params_line(params)}")
+    _path_panel(
+        ax,
+        scenario,
+        navigate(scenario, params) if path_points is None else path_points,
+        heading=title or f"{scenario.name}: vector field and the path it produces",
+        params=params,
+    )
     return fig
 
 
-def _runs(value) -> list[list[Mapping[str, float]]]:
-    """One run (a list of history rows) or several runs, as a list of runs."""
+SERIES_COLORS = ("#1f4e9c", "#d95f02", "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d")
+
+
+def _runs(value, x: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """One run (a list of history rows) or several runs, as (x, best) arrays per non-empty run;
+    a best that is not finite (no feasible solution yet) becomes NaN, a gap in the line."""
     value = list(value)
-    if value and isinstance(value[0], Mapping):
-        return [value]
-    return [list(run) for run in value]
+    runs = [value] if value and isinstance(value[0], Mapping) else [list(run) for run in value]
+    series = []
+    for run in filter(None, runs):
+        xs = np.array([float(row[x]) for row in run])
+        ys = np.array([float(row["best"]) for row in run])
+        ys[~np.isfinite(ys)] = np.nan
+        series.append((xs, ys))
+    return series
 
 
 def _draw_convergence(
@@ -611,23 +595,11 @@ def _draw_convergence(
 ) -> None:
     handles: list = []
     labels: list[str] = []
-    colors = ["#1f4e9c", "#d95f02", "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d"]
-    for k, (name, value) in enumerate(histories.items()):
-        color = colors[k % len(colors)]
-        runs = [run for run in _runs(value) if run]
-        if not runs:
-            continue
-        series = []
-        for run in runs:
-            xs = np.array([float(row[x]) for row in run])
-            ys = np.array([float(row["best"]) for row in run])
-            ys[~np.isfinite(ys)] = np.nan
-            series.append((xs, ys))
+    for (name, value), color in zip(histories.items(), cycle(SERIES_COLORS)):
+        series = _runs(value, x)
         if len(series) == 1:
-            xs, ys = series[0]
             (line,) = ax.plot(
-                xs,
-                ys,
+                *series[0],
                 color=color,
                 drawstyle="steps-post",
                 marker=".",
@@ -636,32 +608,32 @@ def _draw_convergence(
             )
             handles.append(line)
             labels.append(name)
-            continue
-        grid = np.unique(np.concatenate([xs for xs, _ in series]))
-        table = np.full((len(series), len(grid)), np.nan)
-        for r, (xs, ys) in enumerate(series):
-            at = np.searchsorted(xs, grid, side="right") - 1
-            table[r] = np.where(at >= 0, ys[np.clip(at, 0, None)], np.nan)
-        with warnings.catch_warnings():  # a grid point before every run's first row is NaN
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(table, axis=0)
-            low, high = np.nanpercentile(table, [25, 75], axis=0)
-        band = ax.fill_between(
-            grid,
-            low,
-            high,
-            step="post",
-            color=color,
-            alpha=0.2,
-            linewidth=0,
-            gid="convergence-band",
-        )
-        (line,) = ax.plot(
-            grid, mean, color=color, drawstyle="steps-post", linewidth=1.6, gid="convergence"
-        )
-        handles.append((band, line))
-        labels.append(f"{name}: mean of {len(series)} runs, band 25–75 %")
-    ax.set_xlabel("evaluations" if x == "evaluations" else "generation")
+        elif series:  # each run's best so far at every x any run reached, then mean and quartiles
+            grid = np.unique(np.concatenate([xs for xs, _ in series]))
+            table = np.full((len(series), len(grid)), np.nan)
+            for r, (xs, ys) in enumerate(series):
+                at = np.searchsorted(xs, grid, side="right") - 1
+                table[r] = np.where(at >= 0, ys[np.clip(at, 0, None)], np.nan)
+            with warnings.catch_warnings():  # a grid point before every run's first row is NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean(table, axis=0)
+                low, high = np.nanpercentile(table, [25, 75], axis=0)
+            band = ax.fill_between(
+                grid,
+                low,
+                high,
+                step="post",
+                color=color,
+                alpha=0.2,
+                linewidth=0,
+                gid="convergence-band",
+            )
+            (line,) = ax.plot(
+                grid, mean, color=color, drawstyle="steps-post", linewidth=1.6, gid="convergence"
+            )
+            handles.append((band, line))
+            labels.append(f"{name}: mean of {len(series)} runs, band 25–75 %")
+    ax.set_xlabel(x)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
     if handles:
@@ -678,7 +650,7 @@ def convergence_figure(
     """Best fitness so far against evaluations (`x="evaluations"`) or generations
     (`x="generation"`). `histories` maps an algorithm name to one run's history (a list of
     SolveResult.history rows) or to a list of runs; several runs are shown as their mean with a
-    min–max band (a finished run keeps its final best)."""
+    band from the first to the third quartile (a finished run keeps its final best)."""
     if x not in ("evaluations", "generation"):
         raise ValueError(f"x must be 'evaluations' or 'generation', got {x!r}")
     fig = _new_figure((7.5, 4.8))
@@ -824,13 +796,13 @@ def result_figure(
         ax_path,
         scenario,
         result["path"],
-        title=heading,
-        metrics=result.get("metrics"),
-        fitness=result.get("fitness"),
+        heading=heading,
         params=result.get("params"),
+        fitness=result.get("fitness"),
+        metrics=result.get("metrics"),
         optimal=optimal,
-        label=f"{algo.upper()} path",
         optimal_label=optimal_label,
+        label=f"{algo.upper()} path",
     )
     if ax_conv is not None:
         _draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations")
@@ -859,12 +831,7 @@ def save(fig: Figure, path: str | FilePath, *, dpi: int = 150) -> None:
     try:
         with atomic_path(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi)
-    finally:
-        _close(fig)
-
-
-def _close(fig: Figure) -> None:
-    """Release a figure: pyplot's, if pyplot manages it; a plain Figure needs nothing."""
-    if "matplotlib.pyplot" in sys.modules:
-        sys.modules["matplotlib.pyplot"].close(fig)
-    fig.clear()
+    finally:  # a figure from pyplot stays registered there until pyplot closes it
+        if "matplotlib.pyplot" in sys.modules:
+            sys.modules["matplotlib.pyplot"].close(fig)
+        fig.clear()

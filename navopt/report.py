@@ -35,7 +35,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter
 from scipy.stats import mannwhitneyu
 
-from navopt.files import atomic_path, write_text
+from navopt.files import write_text
+from navopt.plot import draw_path, draw_workspace, save
 from navopt.scenario import Scenario
 from navopt.study import StudyStore
 
@@ -135,6 +136,18 @@ def summarise(
                 }
             )
     return out
+
+
+def _ok_runs(rows, scenario: str, algorithm: str) -> list[Mapping[str, Any]]:
+    return [
+        r
+        for r in rows
+        if r["scenario"] == scenario and r["algorithm"] == algorithm and r["status"] == "ok"
+    ]
+
+
+def _color(k: int) -> str:
+    return _COLORS[k % len(_COLORS)]
 
 
 def _fitness(cell) -> np.ndarray:
@@ -237,7 +250,7 @@ def _panels(n: int, size=(4.6, 4.2)) -> tuple[Figure, list]:
     cols = min(n, 3)
     rows = math.ceil(n / cols)
     fig = Figure(figsize=(size[0] * cols, size[1] * rows + 0.6), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel().tolist()
+    axes = fig.subplots(rows, cols, squeeze=False).ravel().tolist()
     for ax in axes[n:]:
         ax.set_visible(False)
     return fig, axes[:n]
@@ -250,10 +263,7 @@ def boxplot_figure(
     fig, axes = _panels(len(scenarios))
     rng = np.random.default_rng(0)  # jitter of the dots only
     for ax, scenario in zip(axes, scenarios, strict=True):
-        data = [
-            _fitness([r for r in rows if r["scenario"] == scenario and r["algorithm"] == a])
-            for a in algorithms
-        ]
+        data = [_fitness(_ok_runs(rows, scenario, a)) for a in algorithms]
         present = [k for k, d in enumerate(data) if len(d)]
         if present:
             ax.boxplot(
@@ -269,7 +279,7 @@ def boxplot_figure(
                 k + 1 + rng.uniform(-0.12, 0.12, len(d)),
                 d,
                 s=14,
-                color=_COLORS[k % len(_COLORS)],
+                color=_color(k),
                 alpha=0.75,
                 zorder=3,
             )
@@ -319,7 +329,7 @@ def convergence_figure(
                 warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns at the start
                 mean = np.nanmean(table, axis=0)
                 std = np.nanstd(table, axis=0)
-            color = _COLORS[k % len(_COLORS)]
+            color = _color(k)
             ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.18, linewidth=0)
             ax.plot(
                 grid,
@@ -351,23 +361,19 @@ def best_paths_figure(
     names = list(scenarios)
     n_rows, n_cols = len(names), len(algorithms)
     fig = Figure(figsize=(4.3 * n_cols, 4.3 * n_rows + 0.5), layout="constrained")
-    axes = np.atleast_2d(fig.subplots(n_rows, n_cols, squeeze=False))
+    axes = fig.subplots(n_rows, n_cols, squeeze=False)
     for i, name in enumerate(names):
         scenario = scenarios[name]
         for j, algo in enumerate(algorithms):
             ax = axes[i, j]
-            ok = [
-                r
-                for r in rows
-                if r["scenario"] == name and r["algorithm"] == algo and r["status"] == "ok"
-            ]
-            _draw_workspace(ax, scenario)
+            ok = _ok_runs(rows, name, algo)
+            draw_workspace(ax, scenario)
             if not ok:
                 ax.set_title(f"{name} / {algo.upper()}: no run")
                 continue
             best = min(ok, key=lambda r: r["fitness"])
             pts = np.asarray(best["result"]["path"], dtype=float)
-            _draw_path(ax, scenario, pts, _COLORS[j % len(_COLORS)])
+            draw_path(ax, scenario, pts, color=_color(j), markers=False)
             state = (
                 "reached"
                 if best["reached"] and not best["collision"]
@@ -380,44 +386,6 @@ def best_paths_figure(
             )
     fig.suptitle("Best path of each algorithm per scenario")
     return fig
-
-
-def _draw_workspace(ax, scenario: Scenario) -> None:
-    try:
-        from navopt.plot import draw_workspace
-    except ImportError:  # pragma: no cover - navopt.plot is part of navopt
-        draw_workspace = None
-    if draw_workspace is not None:
-        draw_workspace(ax, scenario)
-        return
-    from matplotlib.patches import Polygon, Rectangle  # pragma: no cover
-
-    xmin, ymin, xmax, ymax = scenario.bounds  # pragma: no cover
-    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False))
-    for poly in scenario.obstacles:
-        ax.add_patch(Polygon(np.asarray(poly.exterior.coords), facecolor="#9e9e9e"))
-    ax.plot(*scenario.start, "o", color="#1a9850")
-    ax.plot(*scenario.goal, "*", color="#f4a300", markersize=11)
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-
-
-def _draw_path(ax, scenario: Scenario, pts: np.ndarray, color: str) -> None:
-    try:
-        from navopt.plot import draw_path
-    except ImportError:  # pragma: no cover
-        ax.plot(pts[:, 0], pts[:, 1], color=color, linewidth=1.2)
-        return
-    draw_path(ax, scenario, pts, color=color, markers=False)
-
-
-def _save(fig: Figure, path: Path, dpi: int) -> None:
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=path.suffix.lstrip("."), dpi=dpi)
-    finally:
-        fig.clear()
 
 
 # --------------------------------------------------------------------------------------------
@@ -439,7 +407,7 @@ def write_report(
         study = db.study
         scenarios = db.scenarios()
         rows = db.rows(with_result=figures)
-    scenario_names = [s["name"] for s in study["scenarios"]]
+    scenario_names = list(scenarios)
     algorithms = list(study["algorithms"])
     summary = summarise(rows, scenarios=scenario_names, algorithms=algorithms, reference=reference)
     files = {"table.md": out / "table.md", "table.csv": out / "table.csv"}
@@ -457,5 +425,5 @@ def write_report(
             ("best_paths.png", lambda: best_paths_figure(rows, scenarios, algorithms)),
         ):
             files[name] = out / name
-            _save(make(), files[name], dpi)
+            save(make(), files[name], dpi=dpi)
     return Report(out_dir=out, files=files, summary=summary)

@@ -36,19 +36,30 @@ import time
 import traceback
 from collections import Counter, deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, CancelledError, Executor, Future, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    CancelledError,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+import numba
+
 import navopt
-from navopt.metrics import METRIC_NAMES
-from navopt.params import PARAM_NAMES
-from navopt.problem import OBJECTIVE_NAMES
+from navopt.metrics import METRIC_NAMES, measure
+from navopt.navigator import navigate
+from navopt.params import PARAM_NAMES, FieldParams
+from navopt.problem import OBJECTIVE_NAMES, evaluate
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
+from navopt.solve import solve
 
 SCHEMA_VERSION = 1
 SCHEDULER_TIMEOUT = 10.0  # s: how long to try to reach a Dask scheduler before giving up
@@ -60,6 +71,11 @@ Progress = Callable[[int, int, dict[str, Any]], None]
 
 class StudyError(ValueError):
     """A study that cannot run: a store of another study, an unreachable scheduler, bad input."""
+
+
+def _require_positive(name: str, value: Any) -> None:
+    if not isinstance(value, int) or value < 1:
+        raise StudyError(f"{name} must be a positive integer, got {value!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -139,16 +155,11 @@ class StudyDefinition:
         algos = tuple(dict.fromkeys(algorithms))
         if not algos:
             raise StudyError("a study needs at least one algorithm")
-        if not isinstance(runs, int) or runs < 1:
-            raise StudyError(f"runs must be a positive integer, got {runs!r}")
-        for name, value in (
-            ("stall_generations", stall_generations),
-            ("max_generations", max_generations),
-        ):
-            if not isinstance(value, int) or value < 1:
-                raise StudyError(f"{name} must be a positive integer, got {value!r}")
-        if max_evals is not None and (not isinstance(max_evals, int) or max_evals < 1):
-            raise StudyError(f"max_evals must be a positive integer, got {max_evals!r}")
+        _require_positive("runs", runs)
+        _require_positive("stall_generations", stall_generations)
+        _require_positive("max_generations", max_generations)
+        if max_evals is not None:
+            _require_positive("max_evals", max_evals)
         return cls(
             scenarios=loaded,
             algorithms=algos,
@@ -170,18 +181,6 @@ class StudyDefinition:
 
     def scenario(self, name: str) -> Scenario:
         return next(s for s in self.scenarios if s.name == name)
-
-    def identity(self) -> dict[str, Any]:
-        """The fields a resumed store must match (everything but `runs`)."""
-        return {
-            "scenarios": {s.name: scenario_hash(s) for s in self.scenarios},
-            "algorithms": sorted(self.algorithms),
-            "options": self.options,
-            "max_evals": self.max_evals,
-            "stall_generations": self.stall_generations,
-            "max_generations": self.max_generations,
-            "navopt_version": self.navopt_version,
-        }
 
     def validate_plugins(self) -> None:
         """Load every algorithm and build it with its options, as a worker will (raises
@@ -211,7 +210,7 @@ def _per_algorithm(options, algos) -> dict[str, dict[str, Any]]:
         )
     out = {}
     for algo in algos:
-        merged = {**dict(options.get(ALL, {})), **dict(options.get(algo, {}))}
+        merged = {**options.get(ALL, {}), **options.get(algo, {})}
         try:
             out[algo] = json.loads(_canonical(merged))
         except (TypeError, ValueError) as exc:
@@ -322,6 +321,13 @@ CREATE TABLE IF NOT EXISTS runs (
 """
 
 
+_PUT_SQL = (
+    f"INSERT INTO runs ({', '.join(COLUMN_NAMES)}) VALUES ({', '.join(['?'] * len(COLUMN_NAMES))}) "
+    "ON CONFLICT (scenario, algorithm, run) DO UPDATE SET "
+    f"{', '.join(f'{c} = excluded.{c}' for c in COLUMN_NAMES[3:])} WHERE runs.status = 'failed'"
+)
+
+
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
@@ -337,15 +343,11 @@ class StudyStore:
 
     # -- opening -------------------------------------------------------------------------------
 
-    @classmethod
-    def _connect(cls, path: Path, readonly: bool) -> sqlite3.Connection:
+    @staticmethod
+    def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
+        target = f"{path.resolve().as_uri()}?mode=ro" if readonly else path
         try:
-            if readonly:
-                conn = sqlite3.connect(
-                    f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None, timeout=30
-                )
-            else:
-                conn = sqlite3.connect(path, isolation_level=None, timeout=30)
+            conn = sqlite3.connect(target, uri=readonly, isolation_level=None, timeout=30)
             conn.row_factory = sqlite3.Row
             if not readonly:
                 conn.execute("PRAGMA journal_mode=WAL")
@@ -372,7 +374,7 @@ class StudyStore:
         """Open `path` for `definition`: create it, or check that it holds the same study
         (raising StudyError naming what differs) and record a grown run count."""
         path = Path(path)
-        if path.parent and not path.parent.exists():
+        if not path.parent.exists():
             raise StudyError(f"{path}: folder {path.parent} does not exist")
         lock = _lock_store(path)
         try:
@@ -384,7 +386,7 @@ class StudyStore:
                 if tables - {"study", "runs"}:
                     raise StudyError(f"{path}: an SQLite file that is not a navopt study store")
                 conn.executescript(_SCHEMA)
-                store._write_definition(definition, created=True)
+                store._write_definition(definition)
             else:
                 differences = _differences(stored, definition)
                 if differences:
@@ -419,7 +421,7 @@ class StudyStore:
             )
         return data
 
-    def _write_definition(self, d: StudyDefinition, created: bool) -> None:
+    def _write_definition(self, d: StudyDefinition) -> None:
         scenarios = [
             {"name": s.name, "sha256": scenario_hash(s), "spec": s.to_dict()} for s in d.scenarios
         ]
@@ -474,24 +476,17 @@ class StudyStore:
             out.append(data)
         return out
 
-    def count(self) -> int:
-        return self.conn.execute("SELECT count(*) FROM runs").fetchone()[0]
+    def failed(self) -> int:
+        """How many runs are stored as failed."""
+        return self.conn.execute("SELECT count(*) FROM runs WHERE status = 'failed'").fetchone()[0]
 
     # -- writing -------------------------------------------------------------------------------
 
     def put(self, row: Mapping[str, Any]) -> None:
         """Store one finished run in its own transaction. An existing "ok" row is never
         replaced; a "failed" one is (its run was retried)."""
-        names = ", ".join(COLUMN_NAMES)
-        marks = ", ".join("?" for _ in COLUMN_NAMES)
-        updates = ", ".join(f"{c} = excluded.{c}" for c in COLUMN_NAMES[3:])
         with self._transaction():
-            self.conn.execute(
-                f"INSERT INTO runs ({names}) VALUES ({marks}) "
-                f"ON CONFLICT (scenario, algorithm, run) DO UPDATE SET {updates} "
-                "WHERE runs.status = 'failed'",
-                [row.get(c) for c in COLUMN_NAMES],
-            )
+            self.conn.execute(_PUT_SQL, [row.get(c) for c in COLUMN_NAMES])
             self.conn.execute("UPDATE study SET updated_at = ? WHERE id = 1", (_now(),))
 
     @contextlib.contextmanager
@@ -520,7 +515,7 @@ class StudyStore:
 def _differences(stored: dict[str, Any], d: StudyDefinition) -> list[str]:
     out = []
     have = {s["name"]: s["sha256"] for s in stored["scenarios"]}
-    want = d.identity()["scenarios"]
+    want = {s.name: scenario_hash(s) for s in d.scenarios}
     if set(have) != set(want):
         out.append(
             f"scenarios: store has {', '.join(sorted(have))}, requested {', '.join(sorted(want))}"
@@ -573,25 +568,20 @@ def _unlock_store(handle) -> None:
 # --------------------------------------------------------------------------------------------
 # The worker side: plain data in, plain data out
 
-_WARM: set[str] = set()
-_WARM_LOCK = threading.Lock()
+_warmed = False
+_warm_lock = threading.Lock()
 
 
 def _warm_up(scenario: Scenario) -> None:
     """Compile (or load from numba's cache) every kernel a run uses, once per process, so the
     first run's time_s does not include it."""
-    with _WARM_LOCK:
-        if "kernels" in _WARM:
-            return
-        from navopt.metrics import measure
-        from navopt.navigator import navigate
-        from navopt.params import FieldParams
-        from navopt.problem import evaluate
-
-        mid = (scenario.lower + scenario.upper) / 2
-        evaluate(scenario, mid[None, :])
-        measure(scenario, navigate(scenario, FieldParams.from_array(mid)))
-        _WARM.add("kernels")
+    global _warmed
+    with _warm_lock:
+        if not _warmed:
+            mid = (scenario.lower + scenario.upper) / 2
+            evaluate(scenario, mid[None, :])
+            measure(scenario, navigate(scenario, FieldParams.from_array(mid)))
+            _warmed = True
 
 
 def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
@@ -603,11 +593,7 @@ def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
     try:
         threads = task.get("numba_threads")
         if threads:
-            import numba
-
             numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
-        from navopt.solve import solve
-
         scenario = Scenario.from_dict(
             task["scenario"], source=f"<study: {task['scenario']['name']}>"
         )
@@ -659,38 +645,35 @@ class _Backend:
         raise NotImplementedError
 
     def restart(self) -> None:
-        pass
+        """Replace an executor a dead worker broke (only if `lose_all_on_crash`)."""
 
-    def close(self, cancel: bool = False) -> None:
-        pass
+    def close(self) -> None:
+        """Shut down, cancelling what has not started."""
 
 
 class _LocalPool(_Backend):
     lose_all_on_crash = True
 
     def __init__(self, workers: int):
-        self.workers = workers
         self.capacity = workers
         self.description = f"local process pool ({workers} workers)"
-        self._pool = None
+        self._pool: ProcessPoolExecutor | None = None
 
     def executor(self) -> Executor:
         if self._pool is None:
-            from concurrent.futures import ProcessPoolExecutor
-
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers,
+                max_workers=self.capacity,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_pool_initializer,
             )
         return self._pool
 
     def restart(self) -> None:
-        self.close(cancel=True)
+        self.close()  # the next executor() call starts a fresh pool
 
-    def close(self, cancel: bool = False) -> None:
+    def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
 
@@ -710,7 +693,6 @@ class _DaskCluster(_Backend):
                 f"cannot reach the Dask scheduler at {address} within {timeout:g} s: "
                 f"{type(exc).__name__}: {exc}"
             ) from None
-        self.address = address
         workers = self.client.scheduler_info().get("workers", {})
         self.description = f"Dask cluster at {address} ({len(workers)} workers)"
         self._executor = self.client.get_executor(pure=False)
@@ -718,9 +700,9 @@ class _DaskCluster(_Backend):
     def executor(self) -> Executor:
         return self._executor
 
-    def close(self, cancel: bool = False) -> None:
+    def close(self) -> None:
         with contextlib.suppress(Exception):
-            self._executor.shutdown(wait=not cancel)
+            self._executor.shutdown(wait=False)
         with contextlib.suppress(Exception):
             self.client.close()
 
@@ -807,33 +789,30 @@ def run_study(
         stored = db.done(include_failed=not retry_failed)
         todo = [k for k in keys if k not in stored]
         found = len(keys) - len(todo)
-        if not todo:
-            return _outcome(db, definition, found, 0, 0, started, "nothing to run")
-        if scheduler:
-            backend: _Backend = _DaskCluster(scheduler, scheduler_timeout)
-        else:
-            backend = _LocalPool(workers or os.cpu_count() or 1)
-        try:
-            computed, retried = _drive(
-                db, definition, todo, backend, found, progress, numba_threads, max_retries
-            )
-        finally:
-            backend.close(cancel=True)
-        return _outcome(db, definition, found, computed, retried, started, backend.description)
-
-
-def _outcome(db, definition, found, computed, retried, started, executor) -> StudyOutcome:
-    failed = db.conn.execute("SELECT count(*) FROM runs WHERE status = 'failed'").fetchone()[0]
-    return StudyOutcome(
-        store=db.path,
-        total=len(definition.keys()),
-        found=found,
-        computed=computed,
-        failed=failed,
-        retried=retried,
-        wall_s=time.perf_counter() - started,
-        executor=executor,
-    )
+        computed = retried = 0
+        executor = "nothing to run"
+        if todo:
+            if scheduler:
+                backend: _Backend = _DaskCluster(scheduler, scheduler_timeout)
+            else:
+                backend = _LocalPool(workers or os.cpu_count() or 1)
+            executor = backend.description
+            try:
+                computed, retried = _drive(
+                    db, definition, todo, backend, found, progress, numba_threads, max_retries
+                )
+            finally:
+                backend.close()
+        return StudyOutcome(
+            store=db.path,
+            total=len(keys),
+            found=found,
+            computed=computed,
+            failed=db.failed(),
+            retried=retried,
+            wall_s=time.perf_counter() - started,
+            executor=executor,
+        )
 
 
 def _task(definition: StudyDefinition, key: RunKey, numba_threads) -> dict[str, Any]:
@@ -850,7 +829,7 @@ def _task(definition: StudyDefinition, key: RunKey, numba_threads) -> dict[str, 
 
 
 def _drive(db, definition, todo, backend, found, progress, numba_threads, max_retries):
-    """The one driver loop over any concurrent.futures executor.
+    """The one driver loop over any concurrent.futures executor; returns (computed, retried).
 
     Local pool: a worker that dies breaks every future of the pool, so each run in flight is
     lost. Those runs are then re-run one at a time ("isolated"); a crash in isolation is
@@ -858,13 +837,12 @@ def _drive(db, definition, todo, backend, found, progress, numba_threads, max_re
     stored as failed. Dask reschedules a dead worker's task itself and raises KilledWorker
     after its own `allowed-failures`; that run is stored as failed.
     """
-    total = len(definition.keys())
+    total = found + len(todo)
     queue: deque[RunKey] = deque(todo)
     suspects: deque[RunKey] = deque()
     crashes: Counter[RunKey] = Counter()
     attempts: Counter[RunKey] = Counter()
     in_flight: dict[Future, RunKey] = {}
-    done = found
     computed = 0
     retried = 0
 
@@ -873,69 +851,56 @@ def _drive(db, definition, todo, backend, found, progress, numba_threads, max_re
         in_flight[backend.executor().submit(run_task, _task(definition, key, numba_threads))] = key
 
     def store(key: RunKey, reply: dict[str, Any]) -> None:
-        nonlocal done, computed
+        nonlocal computed
         row = _row(key, reply, attempts[key])
         db.put(row)
-        done += 1
         computed += 1
         if progress is not None:
-            progress(done, total, {k: v for k, v in row.items() if k != "result"})
+            progress(found + computed, total, {k: v for k, v in row.items() if k != "result"})
 
-    while queue or suspects or in_flight:
-        if suspects:
-            if not in_flight:
-                submit(suspects.popleft())
-        else:
-            while queue and (backend.capacity is None or len(in_flight) < backend.capacity):
-                submit(queue.popleft())
-        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-        lost: list[RunKey] = []
-        broken = False
+    def settle(finished: Iterable[Future]) -> list[RunKey]:
+        """Store the replies of `finished`; return the runs lost with their worker."""
+        lost = []
         for fut in finished:
             key = in_flight.pop(fut)
             try:
                 reply = fut.result()
-            except BrokenProcessPool:
-                broken = True
-                lost.append(key)
-                continue
-            except CancelledError:
+            except (BrokenProcessPool, CancelledError):
                 lost.append(key)
                 continue
             except Exception as exc:  # e.g. Dask's KilledWorker: the cluster gave up on it
                 reply = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
             store(key, reply)
-        if broken and backend.lose_all_on_crash:
-            # The rest of the pool's futures resolve promptly, with a result or broken.
-            rest, _ = wait(list(in_flight), timeout=60)
-            for fut in rest:
-                key = in_flight.pop(fut)
-                try:
-                    store(key, fut.result())
-                except (BrokenProcessPool, CancelledError):
-                    lost.append(key)
-            lost.extend(in_flight.values())
+        return lost
+
+    while queue or suspects or in_flight:
+        if not suspects:
+            while queue and (backend.capacity is None or len(in_flight) < backend.capacity):
+                submit(queue.popleft())
+        elif not in_flight:
+            submit(suspects.popleft())
+        lost = settle(wait(in_flight, return_when=FIRST_COMPLETED).done)
+        if lost and backend.lose_all_on_crash:
+            # The pool is broken: its other futures resolve promptly, with a result or broken.
+            lost += settle(wait(in_flight, timeout=60).done)
+            lost += in_flight.values()
             in_flight.clear()
             backend.restart()
-        if lost:
-            retried += len(lost)
-            if len(lost) == 1:  # alone in flight: this run killed its worker
-                key = lost[0]
-                crashes[key] += 1
-                if crashes[key] > max_retries:
-                    retried -= 1
-                    store(
-                        key,
-                        {
-                            "status": "failed",
-                            "error": f"the worker process died while running it "
-                            f"({crashes[key]} times in isolation, {attempts[key]} attempts)",
-                        },
-                    )
-                else:
-                    suspects.appendleft(key)
+        if len(lost) == 1:  # alone in flight: this run killed its worker
+            key = lost[0]
+            crashes[key] += 1
+            if crashes[key] > max_retries:
+                error = (
+                    f"the worker process died while running it "
+                    f"({crashes[key]} times in isolation, {attempts[key]} attempts)"
+                )
+                store(key, {"status": "failed", "error": error})
             else:
-                suspects.extend(lost)
+                retried += 1
+                suspects.appendleft(key)
+        else:
+            retried += len(lost)
+            suspects.extend(lost)
     return computed, retried
 
 

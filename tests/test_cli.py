@@ -239,3 +239,24 @@ def test_study_runs_resumes_and_refuses_another_definition(tmp_path):
     assert res.exit_code == 2 and "SCENARIO" in res.stderr
     res = invoke("study", "--paper", ENV2, "--store", str(store), "--out", str(out))
     assert res.exit_code == 2 and "--paper" in res.stderr
+
+
+def test_bad_outputs_and_inputs_are_refused_before_any_work(tmp_path, result_file):
+    res = invoke("solve", ENV2, *FAST, "--out", str(tmp_path))
+    assert res.exit_code == 2 and "--out" in res.stderr and "directory" in res.stderr
+    res = invoke("solve", ENV2, *FAST, "--plot", str(tmp_path / "p.jpg"))
+    assert res.exit_code == 2 and "--plot" in res.stderr and "fitness" not in res.stdout
+    res = invoke("field", ENV2, "--params", "1,1,1,1,0,3,0.5", "--plot", str(tmp_path / "f.png"))
+    assert res.exit_code == 2 and "--params" in res.stderr and "positive" in res.stderr
+    doc = json.loads(result_file.read_text())
+    broken = tmp_path / "r.json"
+    broken.write_text(json.dumps({**doc, "path": [[1, 2, 3]]}))
+    res = invoke("plot", str(broken), "--out", str(tmp_path / "p.png"))
+    assert res.exit_code == 2 and str(broken) in res.stderr and "path" in res.stderr
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    args = ["study", ENV2, "--algo", "ga", "--runs", "1", "--store", str(tmp_path / "s.db")]
+    res = invoke(*args, "--out", str(a_file))
+    assert res.exit_code == 2 and "--out" in res.stderr
+    assert not (tmp_path / "s.db").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "r.json"]

@@ -375,6 +375,14 @@ def test_a_path_leaving_the_bounds_is_shown_and_marked(env3):
     assert hit[1] == pytest.approx(0.0, abs=1e-9)  # where it crossed y = 0
 
 
+def test_a_path_leaving_the_bounds_of_an_empty_workspace(empty):
+    pts = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, empty.bounds[3] + 5.0]])
+    fig = plot.path_figure(empty, pts)
+    hit = only(fig, "collision").get_xydata()[0]
+    np.testing.assert_allclose(hit, [1.0, empty.bounds[3]])
+    assert not by_gid(fig, "nearest")
+
+
 def test_single_point_path(env3):
     fig = plot.path_figure(env3, [env3.start])
     assert only(fig, "path").get_xydata().shape == (1, 2)

@@ -49,12 +49,6 @@ N_RUNS = 2 * 2 * 3
 VOLATILE = {"time_s", "worker", "finished_at", "attempts", "result"}
 
 
-def study_kwargs(**overrides):
-    kw = {k: v for k, v in STUDY.items() if k not in ("scenarios", "algorithms", "runs")}
-    kw.update(overrides)
-    return kw
-
-
 def run_small(store, **overrides):
     args = {**STUDY, **overrides}
     return run_study(
