@@ -260,3 +260,17 @@ def test_bad_outputs_and_inputs_are_refused_before_any_work(tmp_path, result_fil
     assert res.exit_code == 2 and "--out" in res.stderr
     assert not (tmp_path / "s.db").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "r.json"]
+
+
+def test_a_closed_stdout_pipe_ends_quietly():
+    """`navopt validate ... | head -c 0`: no 'internal error', the shell's 141."""
+    done = subprocess.run(
+        f"navopt validate {ENV2} | head -c 0; exit ${{PIPESTATUS[0]}}",
+        shell=True,
+        executable="/bin/bash",
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.returncode in (0, 141)  # 0 if the line was written before head exited
+    assert "internal error" not in done.stderr
