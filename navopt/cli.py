@@ -483,6 +483,10 @@ def study(
         str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
     ] = None,
     max_evals: Annotated[int | None, typer.Option(min=1, help="Budget per run.")] = None,
+    stall: Annotated[
+        int, typer.Option(min=1, help="Stop a run after this many generations without improvement.")
+    ] = 20,
+    max_generations: Annotated[int, typer.Option(min=1, help="Cap on generations per run.")] = 200,
     option: Annotated[
         list[str] | None, typer.Option("--option", "-o", help="Option key=value, all algorithms.")
     ] = None,
@@ -515,6 +519,8 @@ def study(
                 scheduler=scheduler,
                 options=options,
                 max_evals=max_evals,
+                stall_generations=stall,
+                max_generations=max_generations,
                 progress=report,
             )
         out.mkdir(parents=True, exist_ok=True)
