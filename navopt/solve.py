@@ -86,9 +86,8 @@ class SolveResult:
 class _History(Callback):
     """Best-so-far after every generation, forwarded to an optional progress function."""
 
-    def __init__(self, multi_objective: bool, report: Callable[[Progress], None] | None):
+    def __init__(self, report: Callable[[Progress], None] | None):
         super().__init__()
-        self.multi_objective = multi_objective
         self.report = report
         self.rows: list[dict[str, float]] = []
         self.best = np.inf
@@ -154,7 +153,7 @@ def optimise(
     multi = plugin.multi_objective
     problem = NavigationProblem(scenario, multi_objective=multi)
     termination = StallTermination(stall_generations, max_generations, max_evals)
-    history = _History(multi, progress)
+    history = _History(progress)
 
     started = time.perf_counter()
     res = minimize(
