@@ -168,10 +168,15 @@ def measure(scenario, path) -> dict[str, float]:
         e.boxes,
         np.asarray(scenario.bounds, dtype=np.float64),
     )
-    values = dict(zip(METRIC_NAMES, out.tolist(), strict=True))
+    return metrics_row(out)
+
+
+def metrics_row(values) -> dict[str, float]:
+    """One path's metric values (in METRIC_NAMES order) as a dict, counts as ints."""
+    row = dict(zip(METRIC_NAMES, np.asarray(values, dtype=float).tolist(), strict=True))
     for name in ("collisions", "rd_back", "cusps"):
-        values[name] = int(values[name])
-    return values
+        row[name] = int(row[name])
+    return row
 
 
 def step_index(steps, reached, collision, max_steps):

@@ -63,6 +63,16 @@ class PathBatch:
     reached: np.ndarray  # (n,) bool
     stuck_at: np.ndarray  # (n,) int64, -1 where never stuck
 
+    def path(self, k: int, collision: bool) -> Path:
+        """Path k as a `Path` (its collision verdict comes from the metrics)."""
+        return Path(
+            points=self.points[k, : self.steps[k] + 1].copy(),
+            reached=bool(self.reached[k]),
+            collision=bool(collision),
+            steps=int(self.steps[k]),
+            stuck_at=int(self.stuck_at[k]),
+        )
+
 
 @numba.njit(cache=True, error_model="numpy")  # as navopt.field: no division can be by zero
 def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes, escape):

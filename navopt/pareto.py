@@ -32,7 +32,6 @@ import numpy as np
 from pymoo.indicators.hv import HV
 
 from navopt.metrics import D_MIN_FLOOR
-from navopt.navigator import navigate
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, evaluate
 from navopt.registry import PluginError, load_plugin
@@ -205,7 +204,7 @@ def run_pareto(
                 objectives=_by_objective(ev.objectives[k]),
                 reached=bool(ev.paths.reached[k]),
                 collision=bool(ev.collision[k]),
-                path=navigate(scenario, params).points,
+                path=ev.path(k).points,
             )
         )
     front = _reduce(points)

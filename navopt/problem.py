@@ -14,8 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 from pymoo.core.problem import Problem
 
-from navopt.metrics import fitness_terms, measure_batch, weighted_fitness
-from navopt.navigator import PathBatch, navigate_batch
+from navopt.metrics import (
+    METRIC_NAMES,
+    fitness_terms,
+    measure_batch,
+    metrics_row,
+    weighted_fitness,
+)
+from navopt.navigator import Path, PathBatch, navigate_batch
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
 
@@ -39,6 +45,12 @@ class Evaluation:
     @property
     def objectives(self) -> np.ndarray:
         return self.terms[:, :3]
+
+    def path(self, k: int) -> Path:
+        return self.paths.path(k, self.collision[k])
+
+    def metrics_of(self, k: int) -> dict[str, float]:
+        return metrics_row([self.metrics[name][k] for name in METRIC_NAMES])
 
 
 def evaluate(scenario: Scenario, X) -> Evaluation:

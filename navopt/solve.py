@@ -21,8 +21,6 @@ from pymoo.optimize import minimize
 
 import navopt
 from navopt.algorithms.termination import StallTermination
-from navopt.metrics import measure
-from navopt.navigator import navigate
 from navopt.optimum import compare
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
@@ -206,8 +204,7 @@ def solve(
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)
     best = int(np.argmin(usable if np.isfinite(usable).any() else chosen.fitness))
     params = FieldParams.from_array(X[best])
-    path = navigate(scenario, params)
-    metrics = measure(scenario, path)
+    path, metrics = chosen.path(best), chosen.metrics_of(best)
     return SolveResult(
         scenario=scenario.name,
         algorithm=algo,
