@@ -17,6 +17,8 @@ from typing import Annotated, Any
 
 import typer
 
+from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
+
 app = typer.Typer(
     help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
     no_args_is_help=True,
@@ -159,6 +161,16 @@ def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Pat
 # -- commands --------------------------------------------------------------------------------
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario JSON file.", show_default=False)]
+# The stop rule and the plugin options, shared by solve and study (pareto takes the options).
+MaxEvalsOption = Annotated[int | None, typer.Option(min=1, help="Evaluation budget per run.")]
+StallOption = Annotated[
+    int, typer.Option(min=1, help="Stop after this many generations without improvement.")
+]
+MaxGenerationsOption = Annotated[int, typer.Option(min=1, help="Cap on generations per run.")]
+AlgorithmOptions = Annotated[
+    list[str] | None,
+    typer.Option("--option", "-o", help="Algorithm option key=value (repeatable)."),
+]
 ResultArg = Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")]
 ResultScenarioOption = Annotated[
     Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
@@ -173,14 +185,10 @@ def solve(
         str, typer.Option(help="Algorithm plugin name.", autocompletion=_complete_algorithm)
     ] = "hgsa",
     seed: Annotated[int, typer.Option(help="Seed of every random choice.")] = 0,
-    max_evals: Annotated[int | None, typer.Option(min=1, help="Evaluation budget.")] = None,
-    stall: Annotated[
-        int, typer.Option(min=1, help="Stop after this many generations without improvement.")
-    ] = 20,
-    max_generations: Annotated[int, typer.Option(min=1, help="Cap on generations.")] = 200,
-    option: Annotated[
-        list[str] | None, typer.Option("--option", "-o", help="Algorithm option key=value.")
-    ] = None,
+    max_evals: MaxEvalsOption = None,
+    stall: StallOption = STALL_GENERATIONS,
+    max_generations: MaxGenerationsOption = MAX_GENERATIONS,
+    option: AlgorithmOptions = None,
     out: Annotated[Path | None, typer.Option(help="Write the result JSON here.")] = None,
     plot: Annotated[
         Path | None, typer.Option(help="Draw the path figure here (.png, .svg or .pdf).")
@@ -421,9 +429,7 @@ def pareto(
     seeds: Annotated[int, typer.Option(min=1, help="Run this many seeds and combine.")] = 1,
     max_evals: Annotated[int, typer.Option(min=1, help="Evaluation budget per seed.")] = 10_000,
     pop_size: Annotated[int, typer.Option(min=4, help="NSGA-II population.")] = 100,
-    option: Annotated[
-        list[str] | None, typer.Option("--option", "-o", help="Algorithm option key=value.")
-    ] = None,
+    option: AlgorithmOptions = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print front.json.")] = False,
 ):
     """The Pareto front of length, smoothness and safety (NSGA-II), feasible paths only."""
@@ -482,14 +488,10 @@ def study(
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
     ] = None,
-    max_evals: Annotated[int | None, typer.Option(min=1, help="Budget per run.")] = None,
-    stall: Annotated[
-        int, typer.Option(min=1, help="Stop a run after this many generations without improvement.")
-    ] = 20,
-    max_generations: Annotated[int, typer.Option(min=1, help="Cap on generations per run.")] = 200,
-    option: Annotated[
-        list[str] | None, typer.Option("--option", "-o", help="Option key=value, all algorithms.")
-    ] = None,
+    max_evals: MaxEvalsOption = None,
+    stall: StallOption = STALL_GENERATIONS,
+    max_generations: MaxGenerationsOption = MAX_GENERATIONS,
+    option: AlgorithmOptions = None,
     paper: Annotated[
         bool, typer.Option("--paper", help="The paper's Table 1: env1-3 x GA/SA/HGSA x 15 runs.")
     ] = False,

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from pymoo.indicators.hv import HV
 
+from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.metrics import D_MIN_FLOOR
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, evaluate
@@ -169,8 +170,8 @@ def run_pareto(
     algo: str = "nsga2",
     pop_size: int = 100,
     max_evals: int | None = 10_000,
-    stall_generations: int = 20,
-    max_generations: int = 200,
+    stall_generations: int = STALL_GENERATIONS,
+    max_generations: int = MAX_GENERATIONS,
     options: Mapping[str, Any] | None = None,
     progress: Callable[[Progress], None] | None = None,
 ) -> ParetoResult:

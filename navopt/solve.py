@@ -20,7 +20,11 @@ from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
 import navopt
-from navopt.algorithms.termination import StallTermination
+from navopt.algorithms.termination import (
+    MAX_GENERATIONS,
+    STALL_GENERATIONS,
+    StallTermination,
+)
 from navopt.optimum import compare
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
@@ -130,8 +134,8 @@ def optimise(
     seed: int = 0,
     options: dict[str, Any] | None = None,
     max_evals: int | None = None,
-    stall_generations: int = 20,
-    max_generations: int = 200,
+    stall_generations: int = STALL_GENERATIONS,
+    max_generations: int = MAX_GENERATIONS,
     progress: Callable[[Progress], None] | None = None,
 ) -> Optimisation:
     """Run the algorithm plugin named `algo` on `scenario` under navopt's stop criterion.
@@ -179,8 +183,8 @@ def solve(
     seed: int = 0,
     options: dict[str, Any] | None = None,
     max_evals: int | None = None,
-    stall_generations: int = 20,
-    max_generations: int = 200,
+    stall_generations: int = STALL_GENERATIONS,
+    max_generations: int = MAX_GENERATIONS,
     progress: Callable[[Progress], None] | None = None,
 ) -> SolveResult:
     """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`.

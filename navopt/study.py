@@ -53,6 +53,7 @@ from typing import Any
 import numba
 
 import navopt
+from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.metrics import METRIC_NAMES, measure
 from navopt.navigator import navigate
 from navopt.params import PARAM_NAMES, FieldParams
@@ -125,8 +126,8 @@ class StudyDefinition:
     runs: int
     options: dict[str, dict[str, Any]]  # per algorithm, every algorithm present
     max_evals: int | None = None
-    stall_generations: int = 20
-    max_generations: int = 200
+    stall_generations: int = STALL_GENERATIONS
+    max_generations: int = MAX_GENERATIONS
     navopt_version: str = navopt.__version__
 
     @classmethod
@@ -138,8 +139,8 @@ class StudyDefinition:
         *,
         options: Mapping[str, Mapping[str, Any]] | None = None,
         max_evals: int | None = None,
-        stall_generations: int = 20,
-        max_generations: int = 200,
+        stall_generations: int = STALL_GENERATIONS,
+        max_generations: int = MAX_GENERATIONS,
     ) -> StudyDefinition:
         """Check and normalise a study's inputs (scenario files are loaded here)."""
         loaded = tuple(s if isinstance(s, Scenario) else Scenario.load(s) for s in scenarios)
@@ -227,8 +228,8 @@ class StudyPlan:
     runs: int
     options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     max_evals: int | None = None
-    stall_generations: int = 20
-    max_generations: int = 200
+    stall_generations: int = STALL_GENERATIONS
+    max_generations: int = MAX_GENERATIONS
 
     def run(self, store: str | os.PathLike, **kwargs) -> StudyOutcome:
         """`run_study` with this plan; `kwargs` are run_study's keywords (workers, scheduler,
@@ -744,8 +745,8 @@ def run_study(
     scheduler: str | None = None,
     options: Mapping[str, Mapping[str, Any]] | None = None,
     max_evals: int | None = None,
-    stall_generations: int = 20,
-    max_generations: int = 200,
+    stall_generations: int = STALL_GENERATIONS,
+    max_generations: int = MAX_GENERATIONS,
     progress: Progress | None = None,
     numba_threads: int | None = 1,
     max_retries: int = MAX_RETRIES,

@@ -16,9 +16,18 @@ from __future__ import annotations
 import numpy as np
 from pymoo.core.termination import Termination
 
+# The paper's stop rule as navopt applies it everywhere (solve, pareto, study, the CLI).
+STALL_GENERATIONS = 20
+MAX_GENERATIONS = 200
+
 
 class StallTermination(Termination):
-    def __init__(self, stall_generations: int = 20, max_generations: int = 200, max_evals=None):
+    def __init__(
+        self,
+        stall_generations: int = STALL_GENERATIONS,
+        max_generations: int = MAX_GENERATIONS,
+        max_evals=None,
+    ):
         super().__init__()
         if stall_generations < 1 or max_generations < 1:
             raise ValueError("stall_generations and max_generations must be at least 1")
