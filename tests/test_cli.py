@@ -166,19 +166,22 @@ def test_version():
     assert res.exit_code == 0 and res.stdout.startswith("navopt ")
 
 
-def test_installed_command_in_a_subprocess(tmp_path):
+def test_installed_command_in_a_subprocess(tmp_path, result_file):
     assert shutil.which("navopt"), "the navopt console script is not installed"
     env = {**os.environ, "COLUMNS": "200"}
     out = tmp_path / "r.json"
     done = subprocess.run(
-        ["navopt", "solve", ENV2, "--algo", "hgsa", *FAST, "--out", str(out)],
+        ["navopt", "solve", ENV2, "--algo", "hgsa", "--seed", "3", *FAST, "--out", str(out)],
         capture_output=True,
         text=True,
         env=env,
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    assert json.loads(out.read_text())["reached"] in (True, False)
+    # Another process, the same seed: the same result to the bit as the in-process run.
+    here, there = json.loads(result_file.read_text()), json.loads(out.read_text())
+    assert there["params"] == here["params"] and there["fitness"] == here["fitness"]
+    assert there["path"] == here["path"]
     bad = subprocess.run(
         ["navopt", "validate", str(tmp_path / "absent.json")],
         capture_output=True,

@@ -273,7 +273,6 @@ def _count(store: Path) -> int:
         return 0
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
 def test_a_killed_study_resumes_to_the_same_rows(reference, tmp_path):
     store = tmp_path / "killed.db"
     code = textwrap.dedent(
@@ -319,7 +318,8 @@ def test_a_killed_study_resumes_to_the_same_rows(reference, tmp_path):
 
 @pytest.fixture(scope="module")
 def dask_cluster():
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a test extra: missing it must fail, not skip
+
     with distributed.LocalCluster(
         n_workers=2,
         processes=True,
