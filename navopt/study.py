@@ -54,9 +54,8 @@ import numba
 
 import navopt
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
-from navopt.metrics import METRIC_NAMES, measure
-from navopt.navigator import navigate
-from navopt.params import PARAM_NAMES, FieldParams
+from navopt.metrics import METRIC_NAMES
+from navopt.params import PARAM_NAMES
 from navopt.problem import OBJECTIVE_NAMES, evaluate
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
@@ -580,8 +579,7 @@ def _warm_up(scenario: Scenario) -> None:
     with _warm_lock:
         if not _warmed:
             mid = (scenario.lower + scenario.upper) / 2
-            evaluate(scenario, mid[None, :])
-            measure(scenario, navigate(scenario, FieldParams.from_array(mid)))
+            evaluate(scenario, mid[None, :])  # the batch kernels: all a run uses
             _warmed = True
 
 
