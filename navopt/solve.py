@@ -24,6 +24,7 @@ from navopt.algorithms.termination import (
     MAX_GENERATIONS,
     STALL_GENERATIONS,
     StallTermination,
+    optimum,
 )
 from navopt.optimum import compare
 from navopt.params import FieldParams
@@ -95,7 +96,8 @@ class _History(Callback):
         self.best = np.inf
 
     def notify(self, algorithm):
-        F, feasible = algorithm.opt.get("F", "feas")
+        F, cv = optimum(algorithm)
+        feasible = cv <= 0.0
         if feasible.any():
             self.best = min(self.best, float(F[feasible, 0].min()))
         row = Progress(int(algorithm.n_gen), int(algorithm.evaluator.n_eval), self.best)

@@ -49,8 +49,8 @@ class StallTermination(Termination):
 
     def _update(self, algorithm) -> float:
         self.generations += 1
-        cv, F = algorithm.opt.get("CV", "F")
-        current = (float(np.min(cv)), np.min(F[cv[:, 0] <= np.min(cv)], axis=0))
+        F, cv = optimum(algorithm)
+        current = (float(np.min(cv)), np.min(F[cv <= np.min(cv)], axis=0))
         if self.best is None or _improves(current, self.best):
             self.best = current
             self.stalled = 0
@@ -66,6 +66,14 @@ class StallTermination(Termination):
         if max(progress) >= 1.0:
             self.reason = reasons[int(np.argmax(progress))]
         return min(1.0, max(progress))
+
+
+def optimum(algorithm) -> tuple[np.ndarray, np.ndarray]:
+    """F (n, n_obj) and constraint violation (n,) of `algorithm.opt`, read from the individuals'
+    attributes: pymoo's `Population.get` costs a chain of lookups per individual and key, which
+    at every generation adds up to a share of the run."""
+    opt = algorithm.opt
+    return np.array([ind.F for ind in opt]), np.array([ind.CV[0] for ind in opt])
 
 
 def _improves(current, best) -> bool:
