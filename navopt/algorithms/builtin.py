@@ -5,9 +5,8 @@ Defaults are the paper's (section 5): population 50, p_c 0.8, p_m 0.02, η 0.9.
 
 from __future__ import annotations
 
-from pymoo.algorithms.moo.nsga2 import NSGA2
-
 from navopt.algorithms.annealing import BinaryAnnealingGA
+from navopt.algorithms.nsga2 import ArrayNSGA2
 from navopt.registry import plugin
 
 
@@ -57,4 +56,4 @@ def hgsa(
 
 @plugin(multi_objective=True, description="pymoo's NSGA-II on length, smoothness and safety")
 def nsga2(*, pop_size=50):
-    return NSGA2(pop_size=pop_size)
+    return ArrayNSGA2(pop_size=pop_size)
