@@ -8,7 +8,9 @@ reported (every repeat does the same work, the seed fixes it). Time spent inside
 timer; everything else in the wall time of `navopt.solve` is framework overhead: the
 algorithm's own operators, pymoo's Population/Individual bookkeeping, the termination, the
 callback. The project's target is overhead below the navigation time at population 50, i.e. an
-overhead share below 50 %.
+overhead share below 50 %. The "navopt %" column is the part of it spent in navopt's own
+per-generation code (StallTermination.update and solve's history callback); the rest belongs to
+the algorithm and pymoo.
 
     python benchmarks/algorithms.py [--scenario scenarios/env2.json] [--seed 0] [--repeats 3]
 
@@ -20,6 +22,7 @@ moves the overhead share either way.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -28,42 +31,51 @@ import numba
 import navopt
 import navopt.problem
 import navopt.solve
+from navopt.algorithms.termination import StallTermination
 from navopt.registry import find_plugins
 
 REPO = Path(__file__).resolve().parents[1]
 ALGORITHMS = ("ga", "sa", "hgsa", "nsga2", "de", "cmaes", "pso")
 
 
-class EvaluateTimer:
-    """Wraps `navopt.problem.evaluate` (as seen by the problem and by solve) with a timer."""
+class Stopwatch:
+    """Accumulates the wall time spent in some attributes (functions or methods) while installed."""
 
-    def __init__(self):
+    def __init__(self, *targets):
+        self.targets = [(owner, name, getattr(owner, name)) for owner, name in targets]
         self.seconds = 0.0
-        self.calls = 0
-        self.original = navopt.problem.evaluate
 
-    def __call__(self, *args, **kwargs):
-        started = time.perf_counter()
-        try:
-            return self.original(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - started
-            self.calls += 1
+    def _timed(self, original):
+        def timed(*args, **kwargs):
+            started = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - started
+
+        return timed
 
     def __enter__(self):
-        navopt.problem.evaluate = self
-        navopt.solve.evaluate = self
+        for owner, name, original in self.targets:
+            setattr(owner, name, self._timed(original))
         return self
 
     def __exit__(self, *exc):
-        navopt.problem.evaluate = self.original
-        navopt.solve.evaluate = self.original
+        for owner, name, original in self.targets:
+            setattr(owner, name, original)
+
+
+SOLVE = sys.modules["navopt.solve"]  # `navopt.solve` is the function
 
 
 def measure(scenario, algo: str, seed: int, repeats: int, options: dict) -> dict:
     best = None
     for _ in range(repeats):
-        with EvaluateTimer() as timer:
+        # navigation + metrics + fitness, as called by the problem and by solve
+        nav = Stopwatch((navopt.problem, "evaluate"), (SOLVE, "evaluate"))
+        # navopt's own per-generation framework: the stop criterion and the history callback
+        framework = Stopwatch((StallTermination, "update"), (SOLVE._History, "notify"))
+        with nav, framework:
             started = time.perf_counter()
             result = navopt.solve(scenario, algo, seed=seed, options=options)
             wall = time.perf_counter() - started
@@ -72,13 +84,15 @@ def measure(scenario, algo: str, seed: int, repeats: int, options: dict) -> dict
             "evals": result.evaluations,
             "gens": result.generations,
             "wall": wall,
-            "nav": timer.seconds,
+            "nav": nav.seconds,
+            "navopt": framework.seconds,
             "fitness": result.fitness,
         }
         if best is None or wall < best["wall"]:
             best = row
     best["overhead"] = best["wall"] - best["nav"]
     best["share"] = best["overhead"] / best["wall"]
+    best["navopt_share"] = best["navopt"] / best["wall"]
     best["evals_per_s"] = best["evals"] / best["wall"]
     best["overhead_per_gen_ms"] = 1e3 * best["overhead"] / best["gens"]
     return best
@@ -106,7 +120,7 @@ def main(argv=None) -> None:
     )
     header = (
         f"{'algo':<6} {'evals':>6} {'gens':>5} {'wall s':>7} {'nav s':>7} {'other s':>7} "
-        f"{'other %':>7} {'other/gen ms':>12} {'evals/s':>8} {'fitness':>8}"
+        f"{'other %':>7} {'navopt %':>8} {'other/gen ms':>12} {'evals/s':>8} {'fitness':>8}"
     )
     print(header)
     print("-" * len(header))
@@ -114,12 +128,14 @@ def main(argv=None) -> None:
         r = measure(scenario, algo, args.seed, args.repeats, {"pop_size": args.pop_size})
         print(
             f"{r['algo']:<6} {r['evals']:>6} {r['gens']:>5} {r['wall']:>7.3f} {r['nav']:>7.3f} "
-            f"{r['overhead']:>7.3f} {100 * r['share']:>6.1f}% {r['overhead_per_gen_ms']:>12.2f} "
+            f"{r['overhead']:>7.3f} {100 * r['share']:>6.1f}% {100 * r['navopt_share']:>7.1f}% "
+            f"{r['overhead_per_gen_ms']:>12.2f} "
             f"{r['evals_per_s']:>8.0f} {r['fitness']:>8.3f}"
         )
     print(
         "nav = inside navopt.problem.evaluate (navigation + metrics + fitness); "
-        "other = the rest of navopt.solve"
+        "other = the rest of navopt.solve; navopt % = the part of other in navopt's "
+        "termination and history callback"
     )
 
 
