@@ -175,6 +175,12 @@ def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.fromiter(map(math.atan2, y.tolist(), x.tolist()), dtype=float, count=len(y))
 
 
+def _goal_distance(x, y, gx, gy):
+    """|goal − (x, y)|, written as the kernel computes it (its attraction uses the same value)."""
+    dgx, dgy = gx - x, gy - y
+    return np.sqrt(dgx * dgx + dgy * dgy)
+
+
 def navigate_batch(ws: Workspace, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Navigate every row of X (n, 7). Returns (points (n, max_steps + 1, 2), steps (n,),
     reached (n,)); path k is points[k, : steps[k] + 1] (rows past its end are NaN)."""
@@ -184,7 +190,7 @@ def navigate_batch(ws: Workspace, X) -> tuple[np.ndarray, np.ndarray, np.ndarray
     points = np.full((n, ws.max_steps + 1, 2), np.nan)
     points[:, 0] = ws.start_point
     steps = np.zeros(n, dtype=np.int64)
-    reached = np.full(n, math.hypot(sx - gx, sy - gy) < tol)
+    reached = np.full(n, _goal_distance(sx, sy, gx, gy) < tol)
     # The rows still moving, their parameters and positions.
     rows = np.flatnonzero(~reached)
     P = X[rows]
@@ -200,7 +206,7 @@ def navigate_batch(ws: Workspace, X) -> tuple[np.ndarray, np.ndarray, np.ndarray
         points[rows, k, 0] = x
         points[rows, k, 1] = y
         steps[rows] = k
-        now = np.hypot(x - gx, y - gy) < tol
+        now = _goal_distance(x, y, gx, gy) < tol
         if now.any():
             reached[rows[now]] = True
             keep = ~now

@@ -54,14 +54,20 @@ def edge_integral(x, y, seg, j, d1sq):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def attraction_at(x, y, gx, gy, attract):
-    """Eq. 1: constant magnitude `attract` = k1·Q_G towards the goal (zero at the goal)."""
-    dgx = gx - x
-    dgy = gy - y
-    dg = math.sqrt(dgx * dgx + dgy * dgy)
+def attraction(dgx, dgy, dg, attract):
+    """Eq. 1: constant magnitude `attract` = k1·Q_G along (dgx, dgy), the offset to the goal, of
+    length dg (zero at the goal). The navigator knows dg already: it tests it against Tol."""
     if dg > 0.0:
         return attract * dgx / dg, attract * dgy / dg
     return 0.0, 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def goal_offset(x, y, gx, gy):
+    """(dgx, dgy, |(dgx, dgy)|) from (x, y) to the goal (gx, gy)."""
+    dgx = gx - x
+    dgy = gy - y
+    return dgx, dgy, math.sqrt(dgx * dgx + dgy * dgy)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -96,7 +102,7 @@ def repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes):
 @numba.njit(cache=True, error_model="numpy")
 def field_at(x, y, gx, gy, attract, repulse, d1, d2, seg, offsets, boxes):
     """E at (x, y) = attraction + repulsion."""
-    ax, ay = attraction_at(x, y, gx, gy, attract)
+    ax, ay = attraction(*goal_offset(x, y, gx, gy), attract)
     rx, ry = repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes)
     return ax + rx, ay + ry
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from navopt.field import attraction_at, repulsion_at
+from navopt.field import attraction, goal_offset, repulsion_at
 from navopt.params import FieldParams
 from navopt.workspace import polyline_clearance
 
@@ -90,10 +90,10 @@ def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes, esc
     sense = 0.0
     trapped_gap = 0.0  # distance to the goal where the robot got stuck
     calm_since = 0  # the step that last started or ended an escape
-    gap = math.hypot(x - gx, y - gy)
+    dgx, dgy, gap = goal_offset(x, y, gx, gy)
     reached = gap < tol
     while not reached and k < max_steps:
-        ax, ay = attraction_at(x, y, gx, gy, attract)
+        ax, ay = attraction(dgx, dgy, gap, attract)
         rx, ry = repulsion_at(x, y, repulse, d1, d2, seg, offsets, boxes)
         alpha = math.atan2(ay + ry + vortex * rx, ax + rx - vortex * ry)
         x += step * math.cos(alpha)
@@ -101,7 +101,7 @@ def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes, esc
         k += 1
         out[k, 0] = x
         out[k, 1] = y
-        gap = math.hypot(x - gx, y - gy)
+        dgx, dgy, gap = goal_offset(x, y, gx, gy)
         reached = gap < tol
         if vortex != 0.0:
             if gap < trapped_gap - step:
