@@ -586,13 +586,14 @@ def _runs(value, x: str) -> list[tuple[np.ndarray, np.ndarray]]:
     return series
 
 
-def _draw_convergence(
+def draw_convergence(
     ax: Axes,
     histories: Mapping[str, Any],
     *,
     x: str = "evaluations",
     ylabel: str = "best fitness so far (eq. 12)",
 ) -> None:
+    """Draw `convergence_figure`'s content on `ax` (the study report reuses it per panel)."""
     handles: list = []
     labels: list[str] = []
     for (name, value), color in zip(histories.items(), cycle(SERIES_COLORS)):
@@ -655,7 +656,7 @@ def convergence_figure(
         raise ValueError(f"x must be 'evaluations' or 'generation', got {x!r}")
     fig = _new_figure((7.5, 4.8))
     ax = fig.add_subplot()
-    _draw_convergence(ax, histories, x=x, ylabel=ylabel)
+    draw_convergence(ax, histories, x=x, ylabel=ylabel)
     ax.set_title(title or "Convergence: best fitness found so far", fontsize=12)
     return fig
 
@@ -805,7 +806,7 @@ def result_figure(
         label=f"{algo.upper()} path",
     )
     if ax_conv is not None:
-        _draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations")
+        draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations")
         facts = [f"{len(history)} generations"]
         if "evaluations" in result:
             facts.append(f"{result['evaluations']} evaluations")

@@ -11,8 +11,8 @@ writes, each atomically (a temporary file beside it, then os.replace):
   p-value of "HGSA's fitness is lower than this algorithm's", and the paper's published Table 1
   values beside ours for reference (not comparable: see `PAPER_NOTE`);
 - `boxplot.png`: fitness per algorithm, one panel per scenario;
-- `convergence.png`: best fitness so far against evaluations, the mean over runs with a ±1 std
-  band per algorithm, one panel per scenario;
+- `convergence.png`: best fitness so far against evaluations, the mean over runs with a band from
+  the first to the third quartile per algorithm, one panel per scenario;
 - `best_paths.png`: the best run's path of each algorithm (columns) in each scenario (rows).
 
 Only runs stored with status "ok" enter the statistics; failed runs are counted.
@@ -24,7 +24,6 @@ import csv
 import io
 import math
 import os
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ from matplotlib.ticker import FormatStrFormatter
 from scipy.stats import mannwhitneyu
 
 from navopt.files import write_text
-from navopt.plot import draw_path, draw_workspace, save
+from navopt.plot import SERIES_COLORS, draw_convergence, draw_path, draw_workspace, save
 from navopt.scenario import Scenario
 from navopt.study import StudyStore
 
@@ -70,8 +69,6 @@ CSV_COLUMNS = (
     "paper_best",
     "paper_t_ave_min",
 )
-
-_COLORS = ["#1f4e9c", "#d95f02", "#1b9e77", "#7570b3", "#e7298a", "#66a61e", "#a6761d"]
 
 
 @dataclass(frozen=True)
@@ -147,7 +144,7 @@ def _ok_runs(rows, scenario: str, algorithm: str) -> list[Mapping[str, Any]]:
 
 
 def _color(k: int) -> str:
-    return _COLORS[k % len(_COLORS)]
+    return SERIES_COLORS[k % len(SERIES_COLORS)]
 
 
 def _fitness(cell) -> np.ndarray:
@@ -291,63 +288,28 @@ def boxplot_figure(
     return fig
 
 
-def _curves(results: Sequence[Mapping[str, Any]], grid: np.ndarray) -> np.ndarray:
-    """Best-so-far of each run on an evaluations grid (NaN before its first generation; a
-    finished run keeps its final best)."""
-    table = np.full((len(results), len(grid)), np.nan)
-    for i, res in enumerate(results):
-        hist = res.get("history") or []
-        if not hist:
-            continue
-        xs = np.array([float(h["evaluations"]) for h in hist])
-        ys = np.array([float(h["best"]) for h in hist])
-        ys[~np.isfinite(ys)] = np.nan
-        at = np.searchsorted(xs, grid, side="right") - 1
-        table[i] = np.where(at >= 0, ys[np.clip(at, 0, None)], np.nan)
-    return table
-
-
 def convergence_figure(
     rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
 ) -> Figure:
-    """Mean best-so-far fitness against evaluations with a ±1 std band, per algorithm; one
-    panel per scenario. `rows` carry their parsed result (`with_result=True`)."""
+    """Mean best-so-far fitness against evaluations with a quartile band, per algorithm (as
+    `navopt.plot.convergence_figure`); one panel per scenario. `rows` carry their parsed result
+    (`with_result=True`)."""
     fig, axes = _panels(len(scenarios), size=(5.2, 4.2))
     for ax, scenario in zip(axes, scenarios, strict=True):
-        cell_rows = [r for r in rows if r["scenario"] == scenario and r["status"] == "ok"]
-        top = max(
-            (h["evaluations"] for r in cell_rows for h in (r["result"].get("history") or [])),
-            default=0,
+        runs = {
+            algo.upper(): [r["result"].get("history") or [] for r in _ok_runs(rows, scenario, algo)]
+            for algo in algorithms
+        }
+        draw_convergence(
+            ax,
+            {name: histories for name, histories in runs.items() if histories},
+            ylabel="best fitness so far (log scale)",
         )
-        grid = np.linspace(0.0, float(top), 300) if top else np.zeros(1)
-        for k, algo in enumerate(algorithms):
-            results = [r["result"] for r in cell_rows if r["algorithm"] == algo]
-            if not results:
-                continue
-            table = _curves(results, grid)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns at the start
-                mean = np.nanmean(table, axis=0)
-                std = np.nanstd(table, axis=0)
-            color = _color(k)
-            ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.18, linewidth=0)
-            ax.plot(
-                grid,
-                mean,
-                color=color,
-                linewidth=1.6,
-                label=f"{algo.upper()} (mean ± std of {len(results)} runs)",
-            )
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
         ax.tick_params(axis="y", which="minor", labelsize=7.5)
-        ax.set_xlabel("fitness evaluations")
-        ax.set_ylabel("best fitness so far (log scale)")
         ax.set_title(scenario)
-        ax.grid(True, which="both", alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8)
     fig.suptitle("Convergence: best fitness found so far")
     return fig
 
