@@ -63,6 +63,15 @@ class LoadedPlugin:
     def name(self) -> str:
         return self.found.name
 
+    def build(self, options: dict):
+        """The plugin's algorithm for `options`; raises PluginError if it rejects them."""
+        try:
+            return self.factory(**options)
+        except (TypeError, ValueError) as exc:
+            raise PluginError(
+                f"algorithm {self.name!r} rejected its options {options}: {exc}"
+            ) from exc
+
 
 @cache
 def find_plugins() -> dict[str, FoundPlugin]:

@@ -29,7 +29,7 @@ from navopt.algorithms.termination import (
 from navopt.optimum import compare
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
-from navopt.registry import PluginError, load_plugin
+from navopt.registry import load_plugin
 from navopt.scenario import Scenario
 
 
@@ -150,10 +150,7 @@ def optimise(
         scenario = Scenario.load(scenario)
     options = dict(options or {})
     plugin = load_plugin(algo)
-    try:
-        algorithm = plugin.factory(**options)
-    except (TypeError, ValueError) as exc:
-        raise PluginError(f"algorithm {algo!r} rejected its options {options}: {exc}") from exc
+    algorithm = plugin.build(options)
     multi = plugin.multi_objective
     problem = NavigationProblem(scenario, multi_objective=multi)
     termination = StallTermination(stall_generations, max_generations, max_evals)

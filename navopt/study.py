@@ -192,12 +192,7 @@ class StudyDefinition:
                     f"algorithm {algo!r} is multi-objective; a study compares single-objective "
                     "fitness (use navopt.pareto for Pareto studies)"
                 )
-            try:
-                plugin.factory(**self.options[algo])
-            except (TypeError, ValueError) as exc:
-                raise PluginError(
-                    f"algorithm {algo!r} rejected its options {self.options[algo]}: {exc}"
-                ) from exc
+            plugin.build(self.options[algo])
 
 
 def _per_algorithm(options, algos) -> dict[str, dict[str, Any]]:
