@@ -191,28 +191,36 @@ def compare(scenario: Scenario, points: np.ndarray, d_min: float) -> dict:
     """How a navigated path's length compares with the optimum: at clearance 0, and at the
     path's own clearance (its d_min, capped by the start's and goal's distance to the walls,
     which the reference must also keep, and shrunk by INFLATION so the reference never keeps
-    more than the path did). Entries that do not apply (a colliding path) are None."""
+    more than the path did). Entries that do not apply are None: a colliding path has no own
+    clearance, and where no reference path exists (the goal is walled off, or the clearance
+    closes every passage) there is nothing to compare with. The reference never fails a run."""
     length = float(np.hypot(*np.diff(points, axis=0).T).sum())
-    base = shortest_path(scenario, 0.0)
-    out = {
-        "optimal_length": base.length,
-        "length_ratio": length / base.length,
-        "optimal_path": base.points.tolist(),
-        "reference_clearance": None,
-        "optimal_length_same_clearance": None,
-        "length_ratio_same_clearance": None,
-        "optimal_path_same_clearance": None,
-    }
+    out = dict.fromkeys(
+        (
+            "optimal_length",
+            "length_ratio",
+            "optimal_path",
+            "reference_clearance",
+            "optimal_length_same_clearance",
+            "length_ratio_same_clearance",
+            "optimal_path_same_clearance",
+        )
+    )
+    base = _reference(scenario, 0.0)
+    if base is None:
+        return out
+    out.update(
+        optimal_length=base.length,
+        length_ratio=length / base.length,
+        optimal_path=base.points.tolist(),
+    )
     xmin, ymin, xmax, ymax = scenario.bounds
     walls = min(
         min(x - xmin, xmax - x, y - ymin, ymax - y) for x, y in (scenario.start, scenario.goal)
     )
-    c = min(d_min, walls) / INFLATION if math.isfinite(d_min) else walls / INFLATION
-    if d_min > 0:
-        try:
-            same = shortest_path(scenario, c)
-        except ValueError:  # e.g. the clearance closes every passage the path did not need
-            return out
+    c = min(d_min, walls) / INFLATION
+    same = _reference(scenario, c) if d_min > 0 else None
+    if same is not None:
         out.update(
             reference_clearance=c,
             optimal_length_same_clearance=same.length,
@@ -220,3 +228,10 @@ def compare(scenario: Scenario, points: np.ndarray, d_min: float) -> dict:
             optimal_path_same_clearance=same.points.tolist(),
         )
     return out
+
+
+def _reference(scenario: Scenario, clearance: float) -> OptimalPath | None:
+    try:
+        return shortest_path(scenario, clearance)
+    except ValueError:  # NoPathError, or start or goal nearer than `clearance` to a wall
+        return None

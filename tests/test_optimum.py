@@ -11,8 +11,16 @@ import shapely
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import navopt
 from navopt import Scenario, ScenarioError
-from navopt.optimum import INFLATION, QUAD_SEGS, NoPathError, optimal_length, shortest_path
+from navopt.optimum import (
+    INFLATION,
+    QUAD_SEGS,
+    NoPathError,
+    compare,
+    optimal_length,
+    shortest_path,
+)
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 SQUARE = [[15, 15], [25, 15], [25, 25], [15, 25]]
@@ -47,6 +55,12 @@ def over_wall(c):
 
 
 WALL = [[19, 0], [21, 0], [21, 30], [19, 30]]
+ENCLOSED = [  # a room around (20, 20)
+    [[10, 10], [30, 10], [30, 12], [10, 12]],
+    [[10, 28], [30, 28], [30, 30], [10, 30]],
+    [[10, 11], [12, 11], [12, 29], [10, 29]],
+    [[28, 11], [30, 11], [30, 29], [28, 29]],
+]
 
 
 def test_empty_workspace_is_a_straight_line():
@@ -133,14 +147,45 @@ def test_gap_closes_with_clearance():
 
 
 def test_enclosed_start_has_no_path():
-    room = [
-        [[10, 10], [30, 10], [30, 12], [10, 12]],
-        [[10, 28], [30, 28], [30, 30], [10, 30]],
-        [[10, 11], [12, 11], [12, 29], [10, 29]],
-        [[28, 11], [30, 11], [30, 29], [28, 29]],
-    ]
     with pytest.raises(NoPathError, match="no path from start"):
-        shortest_path(scenario(room, start=(20, 20), goal=(35, 35)))
+        shortest_path(scenario(ENCLOSED, start=(20, 20), goal=(35, 35)))
+
+
+def test_compare_measures_a_path_against_both_references():
+    s = scenario([SQUARE])
+    path = np.array([[5, 5], [5, 30], [35, 35]], dtype=float)
+    length = 25 + math.hypot(30, 5)
+    out = compare(s, path, d_min=3.0)
+    assert out["optimal_length"] == pytest.approx(around_square(0), abs=1e-12)
+    assert out["length_ratio"] == pytest.approx(length / around_square(0), rel=1e-12)
+    assert out["reference_clearance"] == 3.0 / INFLATION  # the path keeps 3; walls allow 5
+    same = shortest_path(s, 3.0 / INFLATION)
+    assert out["optimal_length_same_clearance"] == same.length
+    assert out["length_ratio_same_clearance"] == pytest.approx(length / same.length, rel=1e-12)
+    assert out["optimal_path_same_clearance"] == same.points.tolist()
+    # The start is 5 from the walls: a larger clearance of the path is capped there.
+    assert compare(s, path, d_min=7.0)["reference_clearance"] == 5.0 / INFLATION
+
+
+def test_compare_leaves_out_what_does_not_apply():
+    s = scenario([SQUARE])
+    path = np.array([[5, 5], [35, 35]], dtype=float)
+    colliding = compare(s, path, d_min=0.0)
+    assert colliding["length_ratio"] == pytest.approx(math.sqrt(1800) / around_square(0))
+    assert colliding["reference_clearance"] is None
+    assert colliding["optimal_length_same_clearance"] is None
+    gap = [[[19, 0], [21, 0], [21, 20], [19, 20]], [[19, 21], [21, 21], [21, 40], [19, 40]]]
+    closed = compare(scenario(gap, start=(5, 20.5), goal=(35, 20.5)), path, d_min=0.6 * INFLATION)
+    assert closed["optimal_length"] == pytest.approx(30)
+    assert closed["optimal_length_same_clearance"] is None
+    walled_off = compare(scenario(ENCLOSED, start=(20, 20)), path, d_min=1.0)
+    assert set(walled_off.values()) == {None}
+
+
+def test_a_solve_with_no_reference_path_still_returns_its_result():
+    result = navopt.solve(scenario(ENCLOSED, start=(20, 20)), "ga", seed=0, max_evals=100)
+    out = result.to_dict()
+    assert not out["reached"] and out["optimal_length"] is None and out["length_ratio"] is None
 
 
 def test_start_too_close_is_refused():
