@@ -34,9 +34,10 @@ class UsageProblem(ValueError):
 def _user_error_types() -> tuple[type[BaseException], ...]:
     from navopt.registry import PluginError
     from navopt.scenario import ScenarioError
+    from navopt.solve import ResultError
     from navopt.study import StudyError
 
-    return (ScenarioError, PluginError, StudyError, UsageProblem)
+    return (ScenarioError, PluginError, ResultError, StudyError, UsageProblem)
 
 
 @contextmanager
@@ -106,45 +107,6 @@ def _output_dir(path: Path, option: str) -> None:
     """Refuse an output directory that cannot be one before any work is done."""
     if path.exists() and not path.is_dir():
         raise UsageProblem(f"{option} {path}: exists and is not a directory")
-
-
-def _load_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise UsageProblem(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UsageProblem(f"{path}: invalid JSON: {exc}") from None
-
-
-def _load_result(path: Path) -> dict[str, Any]:
-    """A result file written by `navopt solve --out`, checked enough to redraw it."""
-    from navopt.params import PARAM_NAMES
-
-    data = _load_json(path)
-    if not isinstance(data, dict):
-        raise UsageProblem(f"{path}: top level must be a JSON object")
-    for key in ("scenario", "params", "path"):
-        if key not in data:
-            raise UsageProblem(f"{path}: {key}: missing required key")
-    params = data["params"]
-    if not isinstance(params, dict) or set(params) != set(PARAM_NAMES):
-        raise UsageProblem(f"{path}: params: must hold exactly {', '.join(PARAM_NAMES)}")
-    for name in PARAM_NAMES:
-        if not _is_number(params[name]):
-            raise UsageProblem(f"{path}: params.{name}: must be a number")
-    points = data["path"]
-    if not (
-        isinstance(points, list)
-        and points
-        and all(isinstance(p, list) and len(p) == 2 and all(map(_is_number, p)) for p in points)
-    ):
-        raise UsageProblem(f"{path}: path: must be a non-empty list of [x, y] numbers")
-    return data
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Path | None):
@@ -335,18 +297,13 @@ def _params_from_text(text: str):
     try:
         if all("=" in p for p in parts):
             values = {k.strip(): float(v) for k, v in (p.split("=", 1) for p in parts)}
-            if set(values) != set(PARAM_NAMES):
-                raise ValueError(f"give exactly {', '.join(PARAM_NAMES)}")
-            params = FieldParams.from_dict(values)
         elif len(parts) != len(PARAM_NAMES):
             raise ValueError(f"give {len(PARAM_NAMES)} numbers ({', '.join(PARAM_NAMES)})")
         else:
-            params = FieldParams.from_array([float(p) for p in parts])
-        if not all(0 < v < float("inf") for v in params.to_array()):
-            raise ValueError("every value must be positive and finite")
+            values = dict(zip(PARAM_NAMES, map(float, parts), strict=True))
+        return FieldParams.from_dict(values)
     except ValueError as exc:
         raise UsageProblem(f"--params {text!r}: {exc}") from None
-    return params
 
 
 @app.command("field")
@@ -366,10 +323,12 @@ def field_map(
         spec = Scenario.load(scenario)
         if (params is None) == (result is None):
             raise UsageProblem("give exactly one of --params and --result")
+        from navopt.solve import read_result
+
         chosen = (
             _params_from_text(params)
             if params is not None
-            else FieldParams.from_dict(_load_result(result)["params"])
+            else FieldParams.from_dict(read_result(result)["params"])
         )
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
@@ -386,7 +345,9 @@ def plot_result(
 ):
     """Redraw a saved result."""
     with _reported():
-        data = _load_result(result)
+        from navopt.solve import read_result
+
+        data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
         _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
@@ -406,8 +367,9 @@ def compare(
     with _reported():
         from navopt.navigator import navigate
         from navopt.params import FieldParams
+        from navopt.solve import read_result
 
-        data = _load_result(result)
+        data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
         poor = _params_from_text(params)
         _output_file(out, "--out", figure=True)

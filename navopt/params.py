@@ -6,6 +6,8 @@ the `params` object of a result file and the columns of a study store.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import astuple, dataclass, fields
 
 import numpy as np
@@ -31,7 +33,19 @@ class FieldParams:
         return cls(*(float(v) for v in values))
 
     @classmethod
-    def from_dict(cls, values: dict) -> FieldParams:
+    def from_dict(cls, values: Mapping) -> FieldParams:
+        """From outside data (a result file's `params`, `--params`): exactly the seven names,
+        each a positive finite number; a ValueError says which is not."""
+        if set(values) != set(PARAM_NAMES):
+            raise ValueError(f"must hold exactly {', '.join(PARAM_NAMES)}")
+        for name in PARAM_NAMES:
+            value = values[name]
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not 0 < value < math.inf
+            ):
+                raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
         return cls(**{name: float(values[name]) for name in PARAM_NAMES})
 
     def to_array(self) -> np.ndarray:

@@ -36,8 +36,8 @@ class ScenarioError(ValueError):
     """A scenario file (or dict) that cannot be used; the message names the source and field."""
 
 
-_Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
-_XY = tuple[_Finite, _Finite]
+Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]  # for pydantic schemas
+XY = tuple[Finite, Finite]
 
 
 class _ScenarioFile(BaseModel):
@@ -47,14 +47,14 @@ class _ScenarioFile(BaseModel):
 
     name: Annotated[str, Strict(), Field(min_length=1)]
     description: Annotated[str, Strict()] = ""
-    bounds: tuple[_Finite, _Finite, _Finite, _Finite]
-    start: _XY
-    goal: _XY
-    obstacles: list[list[_XY]]
-    tolerance: _Finite = Field(default=DEFAULT_TOLERANCE, gt=0)
+    bounds: tuple[Finite, Finite, Finite, Finite]
+    start: XY
+    goal: XY
+    obstacles: list[list[XY]]
+    tolerance: Finite = Field(default=DEFAULT_TOLERANCE, gt=0)
     max_steps: Annotated[int, Strict()] = Field(default=DEFAULT_MAX_STEPS, gt=0, le=100_000)
-    weights: dict[str, Annotated[_Finite, Field(ge=0)]] = Field(default_factory=dict)
-    param_bounds: dict[str, tuple[_Finite, _Finite]] = Field(default_factory=dict)
+    weights: dict[str, Annotated[Finite, Field(ge=0)]] = Field(default_factory=dict)
+    param_bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
 
     @field_validator("bounds")
@@ -179,7 +179,7 @@ class Scenario:
             spec = _ScenarioFile.model_validate(data)
             obstacles = _check_geometry(spec)
         except ValidationError as exc:
-            raise ScenarioError(f"{source}: {_describe(exc)}") from None
+            raise ScenarioError(f"{source}: {describe_validation_error(exc)}") from None
         except _Located as exc:
             raise ScenarioError(f"{source}: {exc.where}: {exc}") from None
         return cls(
@@ -240,7 +240,7 @@ def _default_bounds(tolerance: float) -> dict[str, tuple[float, float]]:
     return {**DEFAULT_PARAM_BOUNDS, "step": (min(lo, tolerance), min(hi, 2 * tolerance))}
 
 
-def _describe(exc: ValidationError) -> str:
+def describe_validation_error(exc: ValidationError) -> str:
     """The first pydantic error as 'field.path: message' with list indices in brackets."""
     err = exc.errors()[0]
     where = ""

@@ -9,13 +9,23 @@ feasible member of its final front with the least weighted fitness (eq. 12).
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
@@ -30,7 +40,7 @@ from navopt.optimum import compare
 from navopt.params import FieldParams
 from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
 from navopt.registry import load_plugin
-from navopt.scenario import Scenario
+from navopt.scenario import XY, Finite, Scenario, describe_validation_error
 
 
 @dataclass(frozen=True)
@@ -84,6 +94,67 @@ class SolveResult:
             "history": self.history,
             **self.reference,
         }
+
+
+class ResultError(ValueError):
+    """A result file that cannot be used; the message names the file and the field."""
+
+
+class _HistoryRow(BaseModel):
+    generation: Annotated[int, Strict()]
+    evaluations: Annotated[int, Strict()]
+    best: Finite | None  # null: nothing feasible yet (an infinite best is written as null)
+
+
+class _ResultFile(BaseModel):
+    """What the figures read of a `SolveResult.to_dict()` file; other keys pass unchecked."""
+
+    model_config = ConfigDict(extra="allow")
+
+    scenario: Annotated[str, Strict()]
+    algorithm: Annotated[str, Strict()] = "?"
+    seed: Annotated[int, Strict()] | None = None
+    params: dict[str, Any]
+    path: Annotated[list[XY], Field(min_length=1)]
+    fitness: Finite | None = None
+    metrics: dict[str, Finite | None] = Field(default_factory=dict)
+    evaluations: Annotated[int, Strict()] | None = None
+    time_s: Finite | None = None
+    stop_reason: Annotated[str, Strict()] | None = None
+    history: list[_HistoryRow] = Field(default_factory=list)
+    reference_clearance: Finite | None = None
+    optimal_path_same_clearance: list[XY] | None = None
+    scenario_spec: dict[str, Any] | None = None
+
+    @field_validator("params")
+    @classmethod
+    def _field_params(cls, values):
+        FieldParams.from_dict(values)
+        return values
+
+    @model_validator(mode="after")
+    def _clearance_of_the_reference(self):
+        if self.optimal_path_same_clearance is not None and self.reference_clearance is None:
+            raise ValueError("reference_clearance: missing beside optimal_path_same_clearance")
+        return self
+
+
+def read_result(path: str | FilePath) -> dict[str, Any]:
+    """A result file written by `SolveResult.to_dict()` (`navopt solve --out`), checked for
+    everything the figures read; raises ResultError naming the file and the field."""
+    try:
+        data = json.loads(FilePath(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ResultError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ResultError(f"{path}: invalid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise ResultError(f"{path}: top level must be a JSON object")
+    try:
+        _ResultFile.model_validate(data)
+    except ValidationError as exc:
+        raise ResultError(f"{path}: {describe_validation_error(exc)}") from None
+    return data
 
 
 class _History(Callback):

@@ -161,6 +161,48 @@ def test_field_and_plot_errors(tmp_path):
     assert res.exit_code == 2 and str(broken) in res.stderr and "params" in res.stderr
 
 
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"history": "oops"}, "history"),
+        ({"history": [{"generation": 1, "evaluations": 50, "best": "x"}]}, "history[0].best"),
+        ({"fitness": "x"}, "fitness"),
+        ({"metrics": {"d_min": "far"}}, "metrics.d_min"),
+        (
+            {
+                "params": {
+                    "q_goal": 1,
+                    "k1": 1,
+                    "q_obstacle": 1,
+                    "k2": 1,
+                    "d1": 1,
+                    "d2": 2,
+                    "step": -1,
+                }
+            },
+            "step: must be a positive",
+        ),
+        ({"reference_clearance": None}, "reference_clearance"),
+        ({"seed": 1.5}, "seed"),
+    ],
+)
+def test_a_result_file_the_figures_cannot_use_exits_2(tmp_path, result_file, change, needle):
+    doc = json.loads(result_file.read_text())
+    assert doc["optimal_path_same_clearance"]  # the reference_clearance case needs one
+    broken = tmp_path / "r.json"
+    broken.write_text(json.dumps({**doc, **change}))
+    fig = tmp_path / "p.png"
+    commands = [["plot", str(broken), "--out", str(fig)]]
+    if "params" in change:
+        commands.append(["field", ENV2, "--result", str(broken), "--plot", str(fig)])
+    for command in commands:
+        res = invoke(*command)
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(broken) in lines[0] and needle in lines[0], lines
+        assert not fig.exists()
+
+
 def test_version():
     res = invoke("--version")
     assert res.exit_code == 0 and res.stdout.startswith("navopt ")
