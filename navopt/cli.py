@@ -95,12 +95,12 @@ def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
     if not path.parent.is_dir():
         raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
     if figure:
-        from navopt.plot import FORMATS
+        from navopt.plot import figure_format
 
-        if path.suffix.lower().lstrip(".") not in FORMATS:
-            raise UsageProblem(
-                f"{option} {path}: unsupported figure format (use .{', .'.join(FORMATS)})"
-            )
+        try:
+            figure_format(path)
+        except ValueError as exc:
+            raise UsageProblem(f"{option} {exc}") from None
 
 
 def _output_dir(path: Path, option: str) -> None:
@@ -411,13 +411,10 @@ def pareto(
         document = front_to_json(result)
         write_json(out / "front.json", document)
         if result.front:
-            import numpy as np
-
             from navopt.plot import front_figure, save
 
-            objectives = np.array([list(p.objectives.values()) for p in result.front])
             paths = [p.path for p in result.front]
-            save(front_figure(objectives, paths=paths, scenario=spec), out / "front.png")
+            save(front_figure(result.objectives, paths=paths, scenario=spec), out / "front.png")
         if as_json:
             typer.echo(json.dumps(document))
         else:

@@ -95,6 +95,11 @@ class ParetoStudy:
     reference: dict[str, float]
 
     @property
+    def objectives(self) -> np.ndarray:
+        """(n, 3) array of the combined front's objectives, columns in OBJECTIVE_NAMES order."""
+        return _matrix(self.front)
+
+    @property
     def hypervolumes(self) -> np.ndarray:
         return np.array([r.hypervolume for r in self.results])
 

@@ -819,9 +819,8 @@ def result_figure(
     return fig
 
 
-def save(fig: Figure, path: str | FilePath, *, dpi: int = 150) -> None:
-    """Write `fig` to `path` (png, svg or pdf, from the suffix) atomically — via a temporary file
-    beside it, then os.replace, so an existing file is replaced only on success — and close it."""
+def figure_format(path: str | FilePath) -> str:
+    """The format `save` writes to `path`, from its suffix; ValueError if it is none of FORMATS."""
     target = FilePath(path)
     fmt = target.suffix.lower().lstrip(".")
     if fmt not in FORMATS:
@@ -829,6 +828,14 @@ def save(fig: Figure, path: str | FilePath, *, dpi: int = 150) -> None:
             f"{target}: unsupported figure format {target.suffix!r} "
             f"(use {', '.join('.' + f for f in FORMATS)})"
         )
+    return fmt
+
+
+def save(fig: Figure, path: str | FilePath, *, dpi: int = 150) -> None:
+    """Write `fig` to `path` (png, svg or pdf, from the suffix) atomically — via a temporary file
+    beside it, then os.replace, so an existing file is replaced only on success — and close it."""
+    target = FilePath(path)
+    fmt = figure_format(target)
     try:
         with atomic_path(target) as tmp:
             fig.savefig(tmp, format=fmt, dpi=dpi)

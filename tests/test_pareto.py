@@ -85,6 +85,7 @@ def test_combined_front_over_seeds_is_non_dominated(scenario, runs):
     assert study.hypervolume_mean == pytest.approx(np.mean(study.hypervolumes))
     assert study.hypervolume_std == pytest.approx(np.std(study.hypervolumes, ddof=1))
     combined = np.array([p.vector for p in study.front])
+    np.testing.assert_array_equal(study.objectives, combined)
     assert non_dominated(combined).all()
     seeds_front = np.vstack([r.objectives for r in study.results])
     for a in combined:  # every combined point comes from a seed's front
