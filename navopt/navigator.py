@@ -10,7 +10,7 @@ Escape (off by default; `escape=True`, or a scenario's `"escape": true`): from a
 the field gains a tangential (vortex) component, the repulsion turned by 90 degrees, so the
 robot follows the walls of the trap instead of balancing against them; the sense of rotation
 is the side the repulsion already leans to (counter-clockwise when exactly opposed). Plain
-navigation resumes once the robot is a step closer to the goal than where it got stuck.
+navigation resumes once the robot is more than a step closer to the goal than where it got stuck.
 
 `navigate_batch` runs a whole population of parameter vectors in one compiled, parallel call;
 it is the hot loop of every optimiser. `navigate` is the same kernel for one parameter set.
@@ -33,6 +33,11 @@ _Q_GOAL, _K1, _Q_OBS, _K2, _D1, _D2, _STEP = range(7)
 
 STUCK_WINDOW = 20  # steps
 STUCK_PROGRESS = 0.2  # net displacement / (STUCK_WINDOW * S_w) below which the robot is stuck
+# An escape ends once the robot is more than a step closer to the goal than where it got stuck.
+# Stepping straight at the goal from there lands exactly one step closer, a tie in exact
+# arithmetic: without this relative margin its outcome, and the rest of the path, would depend
+# on the last bit of the distance.
+ESCAPE_MARGIN = 1e-9
 
 
 @dataclass(frozen=True)
@@ -104,7 +109,7 @@ def _navigate_into(out, start, goal, tol, max_steps, p, seg, offsets, boxes, esc
         dgx, dgy, gap = goal_offset(x, y, gx, gy)
         reached = gap < tol
         if vortex != 0.0:
-            if gap < trapped_gap - step:
+            if gap < trapped_gap - step - ESCAPE_MARGIN * trapped_gap:
                 vortex = 0.0
                 calm_since = k
         elif k - calm_since >= STUCK_WINDOW:
