@@ -16,10 +16,13 @@ import time
 from pathlib import Path
 
 import numba
+import numpy as np
 import pytest
+from scipy.stats import mannwhitneyu
 
 import navopt
 from navopt.registry import find_plugins
+from navopt.report import summarise
 from navopt.study import (
     PAPER_OPTIONS,
     PAPER_STUDY,
@@ -92,6 +95,8 @@ def test_seed_is_a_documented_hash_of_the_run_identity():
 
 def test_paper_study_has_the_papers_settings():
     assert PAPER_STUDY.runs == 15
+    assert (PAPER_STUDY.stall_generations, PAPER_STUDY.max_generations) == (20, 200)
+    assert PAPER_STUDY.max_evals is None
     assert PAPER_STUDY.algorithms == ("ga", "sa", "hgsa")
     assert [Path(p).name for p in PAPER_STUDY.scenarios] == ["env1.json", "env2.json", "env3.json"]
     for algo in ("ga", "sa", "hgsa"):
@@ -460,6 +465,38 @@ def test_a_run_that_keeps_killing_workers_or_raises_is_stored_failed(test_plugin
 
 # --------------------------------------------------------------------------------------------
 # The report
+
+
+def test_summary_statistics_and_the_direction_of_the_test():
+    def rows(algorithm, fitness):
+        return [
+            {
+                "scenario": "s",
+                "algorithm": algorithm,
+                "status": "ok",
+                "fitness": f,
+                "time_s": 2.0 * f,
+                "evaluations": 100 * (i + 1),
+                "reached": i > 0,
+                "collision": False,
+            }
+            for i, f in enumerate(fitness)
+        ]
+
+    low, high = [1.0, 2.0, 3.0, 4.0], [5.0, 6.0, 7.0, 9.0]
+    failed = {"scenario": "s", "algorithm": "worse", "status": "failed", "fitness": None}
+    table = summarise(
+        rows("hgsa", low) + rows("worse", high) + rows("better", [0.1, 0.2]) + [failed]
+    )
+    by_algo = {r["algorithm"]: r for r in table}
+    worse, better = by_algo["worse"], by_algo["better"]
+    # H1 "HGSA is lower": small p against a worse algorithm, large against a better one.
+    assert worse["p_reference_lower"] == mannwhitneyu(low, high, alternative="less").pvalue < 0.05
+    assert better["p_reference_lower"] > 0.5 and by_algo["hgsa"]["p_reference_lower"] is None
+    assert (worse["runs"], worse["failed"], worse["best"]) == (4, 1, 5.0)
+    assert worse["mean"] == np.mean(high) and worse["std"] == np.std(high, ddof=1)
+    assert worse["median"] == 6.5 and worse["t_ave_s"] == 2.0 * np.mean(high)
+    assert worse["evaluations_mean"] == 250.0 and worse["success_rate"] == 0.75
 
 
 def test_report_files_and_table(reference, tmp_path):
