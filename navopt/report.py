@@ -35,7 +35,14 @@ from matplotlib.ticker import FormatStrFormatter
 from scipy.stats import mannwhitneyu
 
 from navopt.files import write_text
-from navopt.plot import SERIES_COLORS, draw_convergence, draw_path, draw_workspace, save
+from navopt.plot import (
+    SERIES_COLORS,
+    draw_convergence,
+    draw_path,
+    draw_workspace,
+    outcome,
+    save,
+)
 from navopt.scenario import Scenario
 from navopt.study import StudyStore
 
@@ -335,15 +342,10 @@ def best_paths_figure(
                 continue
             best = min(ok, key=lambda r: r["fitness"])
             pts = np.asarray(best["result"]["path"], dtype=float)
-            draw_path(ax, scenario, pts, color=_color(j), markers=False)
-            state = (
-                "reached"
-                if best["reached"] and not best["collision"]
-                else ("collision" if best["collision"] else "not reached")
-            )
+            drawn = draw_path(ax, scenario, pts, color=_color(j), markers=False)
             ax.set_title(
                 f"{name} / {algo.upper()}: f* = {best['fitness']:.3f}\n"
-                f"run {best['run']} (seed {best['seed']}), {state}",
+                f"run {best['run']} (seed {best['seed']})\n{outcome(drawn, scenario.max_steps)}",
                 fontsize=9.5,
             )
     fig.suptitle("Best path of each algorithm per scenario")
