@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 from pymoo.indicators.hv import HV
+from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.metrics import D_MIN_FLOOR
@@ -136,14 +137,12 @@ def hypervolume(objectives, reference) -> float:
 
 def non_dominated(objectives) -> np.ndarray:
     """Boolean mask of the rows of `objectives` ((n, m), minimised) that no other row
-    dominates (a dominates b: a ≤ b everywhere and a < b somewhere). Equal rows are kept."""
+    dominates (a dominates b: a ≤ b everywhere and a < b somewhere). Equal rows are kept.
+    pymoo's `find_non_dominated`, as a mask."""
     F = np.asarray(objectives, dtype=float)
-    if not len(F):
-        return np.zeros(0, dtype=bool)
-    le = np.all(F[:, None, :] <= F[None, :, :], axis=2)
-    lt = np.any(F[:, None, :] < F[None, :, :], axis=2)
-    dominated = np.any(le & lt, axis=0)  # column j: some row i dominates j
-    return ~dominated
+    mask = np.zeros(len(F), dtype=bool)
+    mask[find_non_dominated(F)] = True
+    return mask
 
 
 def _by_objective(values: np.ndarray) -> dict[str, float]:
