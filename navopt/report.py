@@ -6,10 +6,10 @@ figures.
 writes, each atomically (a temporary file beside it, then os.replace):
 
 - `table.md`, `table.csv`: per scenario and algorithm the runs stored, f* (best fitness),
-  mean, std and median fitness, t_ave (mean run time in seconds), mean evaluations, the success
-  rate (share of runs that reached the goal without collision), the one-sided Mann–Whitney U
-  p-value of "HGSA's fitness is lower than this algorithm's", and the paper's published Table 1
-  values beside ours for reference (not comparable: see `PAPER_NOTE`);
+  mean, std and (CSV only) median fitness, t_ave (mean run time in seconds), mean evaluations,
+  the success rate (share of runs that reached the goal without collision), the one-sided
+  Mann–Whitney U p-value of "HGSA's fitness is lower than this algorithm's", and the paper's
+  published Table 1 values beside ours for reference (not comparable: see `PAPER_NOTE`);
 - `boxplot.png`: fitness per algorithm, one panel per scenario;
 - `convergence.png`: best fitness so far against evaluations, the mean over runs with a band from
   the first to the third quartile per algorithm, one panel per scenario;
