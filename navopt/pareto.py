@@ -35,10 +35,10 @@ from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.metrics import D_MIN_FLOOR
 from navopt.params import FieldParams
-from navopt.problem import OBJECTIVE_NAMES, evaluate
+from navopt.problem import OBJECTIVE_NAMES
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
-from navopt.solve import Progress, optimise
+from navopt.solve import Progress, RunRecord, optimise
 
 
 @dataclass(frozen=True)
@@ -68,18 +68,10 @@ class FrontPoint:
 
 
 @dataclass(frozen=True)
-class ParetoResult:
-    scenario: str
-    seed: int
-    algorithm: str
-    options: dict[str, Any]
+class ParetoResult(RunRecord):
     front: tuple[FrontPoint, ...]  # feasible and non-dominated, sorted by length
     hypervolume: float  # normalised by `reference`, in [0, 1]
     reference: dict[str, float]  # the reference point, by objective
-    evaluations: int
-    generations: int
-    time_s: float
-    stop_reason: str
 
     @property
     def objectives(self) -> np.ndarray:
@@ -198,15 +190,14 @@ def run_pareto(
         max_generations=max_generations,
         progress=progress,
     )
-    X = np.atleast_2d(run.algorithm.opt.get("X")).astype(float)
-    ev = evaluate(scenario, X)
+    X, ev = run.final()
     points = []
     for k in range(len(X)):
         params = FieldParams.from_array(X[k])
         points.append(
             FrontPoint(
                 params=params,
-                objectives=_by_objective(ev.objectives[k]),
+                objectives=ev.objectives_of(k),
                 reached=bool(ev.paths.reached[k]),
                 collision=bool(ev.collision[k]),
                 path=ev.path(k).points,
@@ -215,17 +206,10 @@ def run_pareto(
     front = _reduce(points)
     ref = reference_point(scenario)
     return ParetoResult(
-        scenario=scenario.name,
-        seed=seed,
-        algorithm=algo,
-        options=run.options,
+        **run.record(),
         front=front,
         hypervolume=hypervolume(_matrix(front), ref),
         reference=_by_objective(ref),
-        evaluations=run.evaluations,
-        generations=run.termination.generations,
-        time_s=run.time_s,
-        stop_reason=run.termination.reason,
     )
 
 
@@ -240,15 +224,7 @@ def front_to_json(result: ParetoResult | ParetoStudy, *, with_paths: bool = Fals
         "scenario": result.scenario,
     }
     if isinstance(result, ParetoResult):
-        out.update(
-            seed=result.seed,
-            algorithm=result.algorithm,
-            options=result.options,
-            evaluations=result.evaluations,
-            generations=result.generations,
-            time_s=result.time_s,
-            stop_reason=result.stop_reason,
-        )
+        out.update(result.record())
     else:
         out.update(
             seeds=[r.seed for r in result.results],

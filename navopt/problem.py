@@ -49,6 +49,9 @@ class Evaluation:
     def path(self, k: int) -> Path:
         return self.paths.path(k, self.collision[k])
 
+    def objectives_of(self, k: int) -> dict[str, float]:
+        return dict(zip(OBJECTIVE_NAMES, self.objectives[k].tolist(), strict=True))
+
     def metrics_of(self, k: int) -> dict[str, float]:
         return metrics_row([self.metrics[name][k] for name in METRIC_NAMES])
 

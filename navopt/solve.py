@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path as FilePath
 from typing import Annotated, Any
 
@@ -38,7 +38,7 @@ from navopt.algorithms.termination import (
 )
 from navopt.optimum import compare
 from navopt.params import FieldParams
-from navopt.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
+from navopt.problem import Evaluation, NavigationProblem, evaluate
 from navopt.registry import load_plugin
 from navopt.scenario import XY, Finite, Scenario, describe_validation_error
 
@@ -51,11 +51,24 @@ class Progress:
 
 
 @dataclass(frozen=True)
-class SolveResult:
+class RunRecord:
+    """What every optimisation run reports about itself: a `SolveResult`, a Pareto run."""
+
     scenario: str
     algorithm: str
     seed: int
     options: dict[str, Any]
+    evaluations: int
+    generations: int
+    time_s: float
+    stop_reason: str
+
+    def record(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(RunRecord)}
+
+
+@dataclass(frozen=True)
+class SolveResult(RunRecord):
     params: FieldParams
     fitness: float
     objectives: dict[str, float]
@@ -64,10 +77,6 @@ class SolveResult:
     collision: bool
     stuck: bool  # the navigator detected a local minimum on the way (navopt.navigator)
     path: np.ndarray
-    evaluations: int
-    generations: int
-    time_s: float
-    stop_reason: str
     history: list[dict[str, float]] = field(default_factory=list)
     reference: dict[str, Any] = field(default_factory=dict)  # navopt.optimum.compare
     version: str = navopt.__version__
@@ -199,6 +208,25 @@ class Optimisation:
     evaluations: int
     time_s: float
 
+    def record(self) -> dict[str, Any]:
+        """The run's `RunRecord` fields."""
+        return {
+            "scenario": self.scenario.name,
+            "algorithm": self.algo,
+            "seed": self.seed,
+            "options": self.options,
+            "evaluations": self.evaluations,
+            "generations": self.termination.generations,
+            "time_s": self.time_s,
+            "stop_reason": self.termination.reason,
+        }
+
+    def final(self) -> tuple[np.ndarray, Evaluation]:
+        """The final optimum's parameter rows, navigated and measured again (pymoo keeps their
+        objectives, not their paths)."""
+        X = np.atleast_2d(self.algorithm.opt.get("X")).astype(float)
+        return X, evaluate(self.scenario, X)
+
 
 def optimise(
     scenario: Scenario | str | FilePath,
@@ -272,30 +300,21 @@ def solve(
         max_generations=max_generations,
         progress=progress,
     )
-    scenario = run.scenario
-    X = np.atleast_2d(run.algorithm.opt.get("X"))
-    chosen = evaluate(scenario, X)
+    X, chosen = run.final()
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)
     best = int(np.argmin(usable if np.isfinite(usable).any() else chosen.fitness))
     params = FieldParams.from_array(X[best])
     path, metrics = chosen.path(best), chosen.metrics_of(best)
     return SolveResult(
-        scenario=scenario.name,
-        algorithm=algo,
-        seed=seed,
-        options=run.options,
+        **run.record(),
         params=params,
         fitness=float(chosen.fitness[best]),
-        objectives=dict(zip(OBJECTIVE_NAMES, chosen.objectives[best].tolist(), strict=True)),
+        objectives=chosen.objectives_of(best),
         metrics=metrics,
         reached=path.reached,
         collision=path.collision,
         stuck=path.stuck,
         path=path.points,
-        evaluations=run.evaluations,
-        generations=run.termination.generations,
-        time_s=run.time_s,
-        stop_reason=run.termination.reason,
         history=run.history,
-        reference=compare(scenario, path.points, metrics["d_min"]),
+        reference=compare(run.scenario, path.points, metrics["d_min"]),
     )
