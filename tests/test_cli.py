@@ -308,14 +308,19 @@ def test_bad_outputs_and_inputs_are_refused_before_any_work(tmp_path, result_fil
 
 
 def test_a_closed_stdout_pipe_ends_quietly():
-    """`navopt validate ... | head -c 0`: no 'internal error', the shell's 141."""
-    done = subprocess.run(
-        f"navopt validate {ENV2} | head -c 0; exit ${{PIPESTATUS[0]}}",
-        shell=True,
-        executable="/bin/bash",
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert done.returncode in (0, 141)  # 0 if the line was written before head exited
+    """`navopt validate ... | head -c 0`: no 'internal error', the shell's 141. The pipe's
+    reading end is closed before navopt starts, so its one line always meets a broken pipe."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run(
+            ["navopt", "validate", ENV2],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            check=False,
+        )
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141, done.stderr
     assert "internal error" not in done.stderr
