@@ -763,22 +763,19 @@ def front_figure(
     return fig
 
 
-def result_figure(
-    result: Mapping[str, Any],
-    scenario: Scenario | None = None,
-    *,
-    optimal: np.ndarray | None = None,
-) -> Figure:
+def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -> Figure:
     """Redraw a saved result (`SolveResult.to_dict()`): its path as in `path_figure`, titled with
     scenario, algorithm, seed, fitness and metrics, and — when the result has a history — its
-    convergence beside it, and the shortest path at the path's own clearance dashed (from the
-    result, unless `optimal` is given). Without `scenario`, the embedded `scenario_spec` is used."""
+    convergence beside it. The result's reference is drawn dashed: the shortest path at the
+    path's own clearance, else (a colliding path has none) the shortest collision-free path.
+    Without `scenario`, the embedded `scenario_spec` is used."""
     if scenario is None:
         if "scenario_spec" not in result:
             raise ValueError("the result embeds no scenario_spec: pass the scenario")
         scenario = Scenario.from_dict(result["scenario_spec"])
+    optimal = result.get("optimal_path")
     optimal_label = "shortest collision-free path"
-    if optimal is None and result.get("optimal_path_same_clearance"):
+    if result.get("optimal_path_same_clearance"):
         optimal = result["optimal_path_same_clearance"]
         optimal_label = f"shortest path at clearance {result['reference_clearance']:.2f}"
     history = result.get("history") or []

@@ -132,6 +132,7 @@ class _ResultFile(BaseModel):
     stop_reason: Annotated[str, Strict()] | None = None
     history: list[_HistoryRow] = Field(default_factory=list)
     reference_clearance: Finite | None = None
+    optimal_path: list[XY] | None = None
     optimal_path_same_clearance: list[XY] | None = None
     scenario_spec: dict[str, Any] | None = None
 

@@ -333,6 +333,13 @@ def test_result_figure_redraws_a_saved_result(result_doc):
         conv.get_xydata(), [[r["evaluations"], r["best"]] for r in result_doc["history"]]
     )
     assert result_doc["stop_reason"] in titles(fig)
+    reference = only(fig, "optimal")  # the optimum at the path's clearance, dashed
+    np.testing.assert_allclose(reference.get_xydata(), result_doc["optimal_path_same_clearance"])
+    assert reference.get_linestyle() == "--" and "clearance" in reference.get_label()
+    collided = {**result_doc, "optimal_path_same_clearance": None}  # a colliding path's result
+    reference = only(plot.result_figure(collided), "optimal")
+    np.testing.assert_allclose(reference.get_xydata(), result_doc["optimal_path"])
+    assert reference.get_label().startswith("shortest collision-free path")
 
 
 def test_result_figure_without_history_or_spec(env3, result_doc):
