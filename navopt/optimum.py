@@ -23,6 +23,8 @@ circular arcs, by at most what the 0.27 % larger radius adds.
 Start and goal must lie in that free region: one closer than c to an obstacle (or within the
 buffer's 0.27 % overshoot) or to a wall raises `ValueError` rather than silently leaving the start
 region through the margin, because such a reference would not honour the clearance it claims.
+With an `arrival` radius the clearance is waived within that distance of the goal (a navigated
+path stops within Tol of it), so there the goal needs only to be outside the obstacles.
 """
 
 from __future__ import annotations
@@ -68,19 +70,24 @@ class OptimalPath:
     clearance: float
 
 
-def shortest_path(scenario: Scenario, clearance: float = 0.0, start=None) -> OptimalPath:
+def shortest_path(
+    scenario: Scenario, clearance: float = 0.0, start=None, *, arrival: float = 0.0
+) -> OptimalPath:
     """The shortest path inside the bounds that keeps at least `clearance` from obstacles and walls
     (touching them when `clearance` is 0), from `start` (default: the scenario's) to the goal.
-    Results are cached per scenario data, start and clearance."""
-    if not (math.isfinite(clearance) and clearance >= 0):
-        raise ValueError(f"clearance must be finite and >= 0, got {clearance}")
+    Within `arrival` of the goal the clearance is waived (only the obstacles themselves block):
+    a robot that comes that close has arrived, and a goal nearer than `clearance` to an obstacle
+    is still reachable. Results are cached per scenario data, start, clearance and arrival."""
+    for name, value in (("clearance", clearance), ("arrival", arrival)):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be finite and >= 0, got {value}")
     key = (
         tuple(map(float, scenario.bounds)),
         tuple(map(float, scenario.start if start is None else start)),
         tuple(map(float, scenario.goal)),
         tuple(shapely.to_wkb(scenario.obstacles)),
     )
-    return _solve(*key, float(clearance))
+    return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
 
 
 def optimal_length(scenario: Scenario, clearance: float = 0.0) -> float:
@@ -94,6 +101,7 @@ def _solve(
     goal: tuple[float, float],
     obstacles_wkb: tuple[bytes, ...],
     clearance: float,
+    arrival: float,
 ) -> OptimalPath:
     obstacles = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))
     room = _shrunk_box(bounds, clearance)
@@ -102,6 +110,12 @@ def _solve(
         if clearance > 0
         else obstacles
     )
+    if clearance > 0 and arrival > 0:
+        # The arrival disc, circumscribed like the buffer (INFLATION), so that it holds the
+        # true disc and a path that arrives within `arrival` lies in the free region.
+        disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
+        blocked = shapely.union(shapely.difference(blocked, disc), obstacles)
+        room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, room, blocked, obstacles, clearance)
     free = room.difference(blocked)
@@ -339,13 +353,15 @@ def _proper(ax, ay, bx, by, cx, cy, dx, dy):
 
 def compare(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bool) -> dict:
     """How a navigated path's length compares with the optimum, like with like: at clearance 0,
-    and at the path's own clearance c (its d_min, capped by its own and the goal's distance to
-    the walls and by the goal's distance to the obstacles, which the reference must also keep;
-    shrunk by INFLATION and by _MARGIN so the reference never keeps more than the path did).
-    The navigator stops within Tol of the goal, so the path's length counts its remaining gap:
-    the shortest path at the same clearance from its last point to the goal (`goal_gap`,
-    `goal_gap_same_clearance`). The path lies in the reference's free region, so by the
-    triangle inequality a ratio is never below 1.
+    and at the path's own clearance c (its d_min, capped by its points' distance to the walls,
+    which the paper model's d_min does not count; shrunk by INFLATION and by _MARGIN so the
+    reference never keeps more than the path did). The navigator stops within Tol of the goal,
+    and there the reference too has arrived: it waives the clearance within Tol of the goal
+    (`shortest_path`'s `arrival`), so a goal that lies closer than c to an obstacle is compared
+    at c rather than at the goal's own clearance. The path's length counts its remaining gap:
+    the shortest path from its last point to the goal (`goal_gap`, `goal_gap_same_clearance`).
+    The path and its gap lie in the reference's free region, so by the triangle inequality a
+    ratio is never below 1.
 
     The ratios are None unless the path `arrived` (reached the goal without a collision): a
     failed path is not "close to the optimum". Other entries are None where they do not apply:
@@ -375,21 +391,19 @@ def compare(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bo
     if arrived and (gap := _reference(scenario, 0.0, start=last)) is not None:
         out.update(goal_gap=gap.length, length_ratio=_ratio(length + gap.length, base.length))
     xmin, ymin, xmax, ymax = scenario.bounds
-    ends = np.vstack([points, scenario.goal])
     walls = float(
-        np.min([ends[:, 0] - xmin, xmax - ends[:, 0], ends[:, 1] - ymin, ymax - ends[:, 1]])
+        np.min([points[:, 0] - xmin, xmax - points[:, 0], points[:, 1] - ymin, ymax - points[:, 1]])
     )
-    goal = shapely.points(scenario.goal)
-    near_goal = min((shapely.distance(goal, p) for p in scenario.obstacles), default=math.inf)
-    c = min(d_min, walls, near_goal) / INFLATION * (1 - _MARGIN)
-    same = _reference(scenario, c) if c > 0 else None
+    c = min(d_min, walls) / INFLATION * (1 - _MARGIN)
+    arrival = scenario.tolerance
+    same = _reference(scenario, c, arrival=arrival) if c > 0 else None
     if same is not None:
         out.update(
             reference_clearance=c,
             optimal_length_same_clearance=same.length,
             optimal_path_same_clearance=same.points.tolist(),
         )
-        if arrived and (gap := _reference(scenario, c, start=last)) is not None:
+        if arrived and (gap := _reference(scenario, c, start=last, arrival=arrival)) is not None:
             out.update(
                 goal_gap_same_clearance=gap.length,
                 length_ratio_same_clearance=_ratio(length + gap.length, same.length),
@@ -401,8 +415,10 @@ def _ratio(length: float, optimum: float) -> float | None:
     return length / optimum if optimum > 0 else None  # start on the goal: nothing to compare
 
 
-def _reference(scenario: Scenario, clearance: float, start=None) -> OptimalPath | None:
+def _reference(
+    scenario: Scenario, clearance: float, start=None, arrival: float = 0.0
+) -> OptimalPath | None:
     try:
-        return shortest_path(scenario, clearance, start)
+        return shortest_path(scenario, clearance, start, arrival=arrival)
     except ValueError:  # NoPathError, or start or goal nearer than `clearance` to a wall
         return None

@@ -27,7 +27,7 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 SQUARE = [[15, 15], [25, 15], [25, 25], [15, 25]]
 
 
-def scenario(obstacles, start=(5, 5), goal=(35, 35), bounds=(0, 0, 40, 40)):
+def scenario(obstacles, start=(5, 5), goal=(35, 35), bounds=(0, 0, 40, 40), tolerance=0.5):
     return Scenario.from_dict(
         {
             "name": "t",
@@ -35,6 +35,7 @@ def scenario(obstacles, start=(5, 5), goal=(35, 35), bounds=(0, 0, 40, 40)):
             "start": list(start),
             "goal": list(goal),
             "obstacles": obstacles,
+            "tolerance": tolerance,
         }
     )
 
@@ -177,17 +178,38 @@ def test_compare_measures_a_path_against_both_references():
     )
 
 
-def test_a_goal_near_an_obstacle_caps_the_reference_clearance():
-    # The goal is 0.5 from the square; a path that keeps 1.2 and stops within Tol of it still has
-    # a reference (one that keeps 0.5), and its ratio is not below 1.
-    s = scenario([SQUARE], goal=(25.5, 20))
+def test_the_clearance_is_waived_within_the_arrival_radius_of_the_goal():
+    # The goal is 0.5 from the square's east side: no path keeps 1.2 all the way to it, but one
+    # that keeps 1.2 until it is within 1 of the goal does, straight in from the east.
+    s = scenario([SQUARE], start=(35, 20), goal=(25.5, 20))
+    with pytest.raises(ValueError, match="within clearance"):
+        shortest_path(s, 1.2)
+    assert optimal_length(s) == pytest.approx(9.5, abs=1e-12)
+    assert shortest_path(s, 1.2, arrival=1.0).length == pytest.approx(9.5, abs=1e-12)
+    # From the west the path must go round the square: at 1.2 outside the arrival disc.
+    west = scenario([SQUARE], start=(5, 20), goal=(25.5, 20))
+    around = shortest_path(west, 1.2, arrival=1.0)
+    assert around.length > optimal_length(west) + 1
+    outside = shapely.LineString(around.points).difference(
+        shapely.Point(west.goal).buffer(1.0 * INFLATION, quad_segs=64)
+    )
+    assert shapely.distance(outside, west.obstacles[0]) >= 1.2 * (1 - 1e-9)
+
+
+def test_a_goal_near_an_obstacle_is_compared_at_the_paths_own_clearance():
+    # The goal is 0.5 from the square; a path that keeps 1.2 and stops within Tol = 1 of it is
+    # compared with the optimum that keeps 1.2 until it too is within Tol, and not below 1.
+    s = scenario([SQUARE], goal=(25.5, 20), tolerance=1.0)
     path = np.array([[5, 5], [5, 12], [27.5, 12], [27.5, 20], [26.2, 20]], dtype=float)
     d_min = shapely.distance(shapely.LineString(path), s.obstacles[0])
     assert d_min == pytest.approx(1.2)
     out = compare(s, path, d_min=d_min, arrived=True)
-    assert out["reference_clearance"] == pytest.approx(0.5 / INFLATION, rel=1e-8)
-    assert out["reference_clearance"] < 0.5 / INFLATION
-    assert out["length_ratio_same_clearance"] >= 1
+    assert out["reference_clearance"] == pytest.approx(1.2 / INFLATION, rel=1e-8)
+    assert out["reference_clearance"] < 1.2 / INFLATION
+    same = shortest_path(s, out["reference_clearance"], arrival=1.0)
+    assert out["optimal_length_same_clearance"] == same.length
+    assert same.length > out["optimal_length"]
+    assert 1 <= out["length_ratio_same_clearance"] < out["length_ratio"]
 
 
 def test_a_path_that_stops_within_tol_counts_its_remaining_gap():
