@@ -8,9 +8,12 @@ on a grid over the bounds, with a speed that slows near obstacles and walls:
 The margin is a quarter of the gene D2 (MARGIN_PER_D2), the range the repulsion acts within,
 rounded to one of MARGIN_LEVELS margins spaced geometrically over the scenario's D2 bounds: one
 T per level is solved, and each path follows the level nearest its own D2/4, so the optimiser
-tunes how far the guide keeps from walls. (A margin fixed per scenario was too timid for narrow
-gaps or too bold for open maps; D1 would tie it to eq. 12's f4 = 1/D1, which rewards a large D1
-and so a wide berth whatever the length; docs/model.md has the measurements.)
+tunes how far the guide keeps from walls. The margins stop at the scenario's reach, the most
+clearance any path can keep (its start's, or the goal's plus Tol, since the robot stops within
+Tol of the goal): a wider margin could not raise d_min, only take a longer way round. (A margin
+fixed per scenario was too timid for narrow gaps or too bold for open maps; D1 would tie it to
+eq. 12's f4 = 1/D1, which rewards a large D1 and so a wide berth whatever the length;
+docs/model.md has the measurements.)
 
 T has no local minimum other than the goal in the goal's component of the free space (every
 point has a downhill optimal path), it prefers passages at least a margin from every wall (a
@@ -57,7 +60,8 @@ _CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES)])  # the look-ahead'
 @dataclass(frozen=True)
 class Guide:
     """The guide of one scenario: T for each level (`times[level]`, BLOCKED where the goal cannot
-    be reached; `levels[level]` is the D2 it serves, its margin MARGIN_PER_D2 times that) and
+    be reached; `levels[level]` is the D2 it serves, its margin MARGIN_PER_D2 times that, spaced
+    from the least D2 up to the scenario's reach or the largest D2) and
     the plain geodesic distance to the goal (`distance`, for the fitness of unfinished paths and
     the last step's line of sight; where the goal cannot be reached, that of the nearest node
     that can) on nodes origin + (i·hx, j·hy), `[j, i]`. `walls` holds the bounds' four edges in
@@ -94,6 +98,7 @@ def guide_of(scenario) -> Guide:
     """The scenario's guide, built on first use and cached per geometry (like navopt.optimum)."""
     return _build(
         tuple(map(float, scenario.bounds)),
+        tuple(map(float, scenario.start)),
         tuple(map(float, scenario.goal)),
         float(scenario.tolerance),
         tuple(shapely.to_wkb(scenario.obstacles)),
@@ -102,7 +107,7 @@ def guide_of(scenario) -> Guide:
 
 
 @lru_cache(maxsize=32)
-def _build(bounds, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
+def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     xmin, ymin, xmax, ymax = bounds
     width, height = xmax - xmin, ymax - ymin
     cell = max(width, height) / (GUIDE_CELLS - 1)
@@ -115,31 +120,39 @@ def _build(bounds, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     free = np.ones((ny, nx), dtype=bool)
     free[[0, -1], :] = False  # the walls
     free[:, [0, -1]] = False
+    walls = shapely.box(*bounds).exterior
+    blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
     if obstacles_wkb:
-        blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))
         shapely.prepare(blocked)
         free &= ~shapely.intersects_xy(blocked, gx, gy)
+    # No path keeps more clearance than its start has, or than a point within Tol of the goal.
+    reach = min(_clearance(start, walls, blocked), _clearance(goal, walls, blocked) + tolerance)
     clearance = distance_transform_edt(free, sampling=(hy, hx))
     to_goal = np.hypot(gx - goal[0], gy - goal[1])
     # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
     radius = min(tolerance / 2, 0.5 * min(width, height))
     radius = max(radius, 1.5 * max(hx, hy))
     phi = np.ma.MaskedArray(to_goal - radius, mask=~free)
-    levels = np.geomspace(*d2_bounds, MARGIN_LEVELS)
-    times = np.stack(
-        [
-            _filled(
-                skfmm.travel_time(
-                    phi, np.clip((clearance / m) ** 2, SPEED_FLOOR, 1.0), dx=(hy, hx)
-                ),
-                phi,
-            )
-            for m in MARGIN_PER_D2 * levels
-        ]
-    )
+    # A margin above the reach would lengthen the route and could not raise d_min.
+    top = min(d2_bounds[1], max(d2_bounds[0], reach / MARGIN_PER_D2))
+    levels = np.geomspace(d2_bounds[0], top, MARGIN_LEVELS)
+    solved = {}  # equal levels (a reach below the least margin) share one solve
+    for m in MARGIN_PER_D2 * levels:
+        if m not in solved:
+            speed = np.clip((clearance / m) ** 2, SPEED_FLOOR, 1.0)
+            solved[m] = _filled(skfmm.travel_time(phi, speed, dx=(hy, hx)), phi)
+    times = np.stack([solved[m] for m in MARGIN_PER_D2 * levels])
     distance = _filled(skfmm.distance(phi, dx=(hy, hx)), phi) + radius
     walls = pack_edges([shapely.box(*bounds)]).segments
     return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
+
+
+def _clearance(xy, walls, blocked) -> float:
+    point = shapely.Point(xy)
+    return min(
+        shapely.distance(walls, point),
+        shapely.distance(blocked, point) if not blocked.is_empty else math.inf,
+    )
 
 
 def _filled(solution, phi) -> np.ndarray:

@@ -250,6 +250,25 @@ def test_each_path_follows_the_guide_whose_margin_is_nearest_a_quarter_of_its_d2
     assert np.abs(batch.points[0, :n] - batch.points[2, :n]).max() > 1.0
 
 
+def test_the_margins_stop_at_the_clearance_a_path_can_keep():
+    """No path keeps more clearance than its start has, or than a point within Tol of the goal:
+    the margins stop there, the largest margin that can still pay in d_min."""
+    wide = _guided("trap_wall_guided")
+    lo, hi = (MARGIN_PER_D2 * v for v in wide.param_bounds["d2"])
+    near = Scenario.from_dict({**wide.to_dict(), "start": [12, 18.2]})  # 0.8 below the wall
+    margins = guide_of(near).margins
+    assert margins[0] == pytest.approx(lo) and margins[-1] == pytest.approx(0.8)
+    assert np.allclose(np.diff(np.log(margins)), np.log(0.8 / lo) / (MARGIN_LEVELS - 1))
+    goal_side = Scenario.from_dict({**wide.to_dict(), "goal": [12, 21.1]})  # 0.1 above it
+    assert guide_of(goal_side).margins[-1] == pytest.approx(0.1 + goal_side.tolerance)
+    assert guide_of(wide).margins[-1] == pytest.approx(hi)  # the start is 6 from the walls
+    # A reach below the least margin leaves one level, solved once.
+    hugging = Scenario.from_dict({**wide.to_dict(), "start": [12, 18.99]})
+    guide = guide_of(hugging)
+    assert np.allclose(guide.margins, lo)
+    assert all(np.array_equal(t, guide.times[0]) for t in guide.times)
+
+
 @pytest.mark.parametrize("name", GUIDED)
 def test_a_guided_path_takes_no_turn_below_the_dead_band(name):
     """Sub-degree dithering would count as reversals in eq. 12 (rd_back): a guided step either
