@@ -24,7 +24,7 @@ from navopt.cli import app
 from navopt.importers import MapError, import_map
 from navopt.importers.fitting import RASTER
 from navopt.importers.fitting import measure as measure_map
-from navopt.metrics import measure
+from navopt.metrics import measure, weighted_fitness
 from navopt.navigator import Path as NavPath
 from navopt.optimum import shortest_path
 from navopt.scenario import Scenario, ScenarioError
@@ -180,6 +180,16 @@ def test_written_scenario_is_fitted_to_the_map():
         )
     assert large["tolerance"] == pytest.approx(10 * small["tolerance"])
     assert small["max_steps"] == large["max_steps"]  # the same path in the same steps
+    # Eq. 12 in map units: a path ten times as long, as far from the obstacles and with ten
+    # times the D1 scores as its small copy does.
+    powers = {"length": -1, "smoothness": 0, "min_distance": 1, "safety_distance": 1}
+    for key, power in powers.items():
+        assert large["weights"][key] == pytest.approx(10.0**power * small["weights"][key])
+    terms = np.array([[40.0, 3.0, 1 / 0.3, 1 / 0.1]])
+    scaled = terms * [10.0, 1.0, 0.1, 0.1]
+    assert weighted_fitness(scaled, large["weights"]) == pytest.approx(
+        weighted_fitness(terms, small["weights"]), rel=1e-12
+    )
 
 
 def test_start_inside_an_obstacle_or_outside_the_map_is_refused():

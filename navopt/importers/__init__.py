@@ -12,6 +12,9 @@ the task settings are fitted to the map (docs/import.md):
   (the robot passes a gap only if D1 is below its half-width), D2 in [u / 2, 10u];
 - max_steps = 1.5 · (shortest path length) / (least step): even at its least step the robot can
   walk 1.5 times the shortest path;
+- eq. 12's weights in units of u: the default weights with w1 (on the length f1) divided by u and
+  w3, w4 (on 1/d_min and 1/D1) multiplied by u, so that a map that is the paper's workspace
+  scaled by u is scored as the paper's is (rd_back, f2, has no unit);
 - the guided model.
 """
 
@@ -24,7 +27,7 @@ from navopt.importers import geo, movingai, ros, svg
 from navopt.importers.base import MapError, MapShapes, clean_polygons
 from navopt.importers.fitting import measure
 from navopt.optimum import NoPathError
-from navopt.scenario import Scenario, ScenarioError
+from navopt.scenario import DEFAULT_WEIGHTS, Scenario, ScenarioError
 
 __all__ = ["READERS", "MapError", "import_map"]
 
@@ -94,6 +97,7 @@ def import_map(
     data["tolerance"] = tol
     step = [min(unit / 5, tol), min(unit, 2 * tol)]
     data["max_steps"] = min(MAX_STEPS_LIMIT, max(50, math.ceil(1.5 * shortest / step[0])))
+    data["weights"] = _weights_in(unit)
     data["param_bounds"] = {
         **data["param_bounds"],
         "step": step,
@@ -101,6 +105,13 @@ def import_map(
         "d2": [unit / 2, 10 * unit],
     }
     return _checked(path, data).to_dict()
+
+
+def _weights_in(unit: float) -> dict[str, float]:
+    """The default weights of eq. 12 with lengths measured in `unit`: f1 is a length, f3 and f4
+    are inverse lengths, f2 is a count."""
+    scale = {"length": 1 / unit, "smoothness": 1.0, "min_distance": unit, "safety_distance": unit}
+    return {name: weight * scale[name] for name, weight in DEFAULT_WEIGHTS.items()}
 
 
 def _two_digits(x: float) -> float:
