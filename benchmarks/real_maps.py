@@ -1,7 +1,8 @@
 """Issue 10's evaluation: import maps of each kind, solve them with the guided model, and compare
 the paths with the optimum at equal clearance.
 
-    python benchmarks/real_maps.py                 # 10 pairs per map, about half an hour
+    python benchmarks/real_maps.py                 # 10 pairs per map, about 2 minutes
+    python benchmarks/real_maps.py --seeds 0,1,2,3,4   # five draws of maps and pairs
     python benchmarks/real_maps.py --pairs 3 --kinds maze,ros
 
 Map kinds (the files are written to a temporary directory and read back by navopt.importers):
@@ -16,14 +17,15 @@ Map kinds (the files are written to a temporary directory and read back by navop
   unknown space outside;
 - maze: three staggered walls that force an S, as SVG.
 
-For each map, start/goal pairs are drawn from the seed: uniform in the largest free region,
+Each seed draws its own generated maps and pairs (the ROS map is the same file). For each map,
+start/goal pairs are drawn from the seed: uniform in the largest free region,
 at least a third of its bounding box's diagonal apart. Each pair is imported with `import_map` (the
 guided model, fitted settings) and solved once by `navopt.solve(..., "hgsa", seed=k)`. A pair
 succeeds when the path reaches the goal collision-free; the length ratio is the result's
 `length_ratio_same_clearance` (navopt.optimum.compare), which is null where compare finds no
 reference at the path's clearance; `length_ratio` (the optimum at clearance 0) is printed
-beside it. The table prints per map the success rate and the median and worst ratios over the
-successful pairs.
+beside it. The table prints per seed and map the success rate and the median and worst ratios
+over the successful pairs, and with several seeds the same over all of them per map kind.
 """
 
 from __future__ import annotations
@@ -161,16 +163,52 @@ def _area(geometry) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", default="0", help="comma-separated seeds, one draw each")
     parser.add_argument("--kinds", default="svg-parking,svg-warehouse,movingai,ros,maze")
     parser.add_argument("--max-evals", type=int, default=None, help="budget per solve")
     args = parser.parse_args()
-    rng = np.random.default_rng(args.seed)
+    kinds = args.kinds.split(",")
+    rows = [run_seed(int(seed), kinds, args) for seed in args.seeds.split(",")]
+    rows = [row for per_seed in rows for row in per_seed]
+    print()
+    header = (
+        "seed",
+        "map kind",
+        "file",
+        "pairs",
+        "reached collision-free",
+        "ratio at equal clearance: median, worst (of how many)",
+        "ratio at clearance 0: median, worst",
+        "median solve s",
+    )
+    print("| " + " | ".join(header) + " |")
+    print("| --- " * len(header) + "|")
+    if len(rows) > len(kinds):  # several seeds: add the pooled rows
+        for kind in kinds:
+            same = [row for row in rows if row[1] == kind]
+            pooled = [sum((row[k] for row in same), []) for k in (5, 6, 7)]
+            rows.append(
+                ("all", kind, "", sum(row[3] for row in same), sum(row[4] for row in same))
+                + tuple(pooled)
+            )
+    for seed, kind, name, n, reached, ratios, flat, times in rows:
+        print(
+            f"| {seed} | {kind} | {name} | {n} | {reached}/{n} ({100 * reached / n:.0f} %) "
+            f"| {_spread(ratios)} ({len(ratios)}) | {_spread(flat)} "
+            f"| {statistics.median(times):.1f} |"
+        )
+
+
+def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
+    """Draw the maps and pairs of `seed`, solve each pair, and return a table row per map kind."""
+    rng = np.random.default_rng(seed)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         files = maps(Path(tmp), rng)
-        for kind in args.kinds.split(","):
-            scenarios = pairs(files[kind], args.pairs, rng, HUG.get(kind))
+        for kind in ("svg-parking", "svg-warehouse", "movingai", "ros", "maze"):
+            scenarios = pairs(files[kind], args.pairs, rng, HUG.get(kind))  # same draws always
+            if kind not in kinds:
+                continue
             ratios, flat, times, reached = [], [], [], 0
             for k, data in enumerate(scenarios):
                 spec = Scenario.from_dict(data, source=f"{kind}[{k}]")
@@ -185,31 +223,16 @@ def main() -> None:
                 if ok and result.reference.get("length_ratio") is not None:
                     flat.append(result.reference["length_ratio"])
                 print(
-                    f"{kind:14s} pair {k:2d}: {'ok  ' if ok else 'FAIL'} "
+                    f"seed {seed} {kind:14s} pair {k:2d}: {'ok  ' if ok else 'FAIL'} "
                     f"ratio {ratio if ratio is None else f'{ratio:.3f}'}  "
                     f"{len(spec.obstacles)} obstacles, {spec.edges.count} edges, "
                     f"max_steps {spec.max_steps}, {times[-1]:.1f} s",
                     flush=True,
                 )
-            rows.append((kind, files[kind].name, len(scenarios), reached, ratios, flat, times))
-    print()
-    header = (
-        "map kind",
-        "file",
-        "pairs",
-        "reached collision-free",
-        "ratio at equal clearance: median, worst (of how many)",
-        "ratio at clearance 0: median, worst",
-        "median solve s",
-    )
-    print("| " + " | ".join(header) + " |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for kind, name, n, reached, ratios, flat, times in rows:
-        print(
-            f"| {kind} | {name} | {n} | {reached}/{n} ({100 * reached / n:.0f} %) "
-            f"| {_spread(ratios)} ({len(ratios)}) | {_spread(flat)} "
-            f"| {statistics.median(times):.1f} |"
-        )
+            rows.append(
+                (seed, kind, files[kind].name, len(scenarios), reached, ratios, flat, times)
+            )
+    return rows
 
 
 def _spread(values: list[float]) -> str:
