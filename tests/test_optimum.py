@@ -196,6 +196,18 @@ def test_the_clearance_is_waived_within_the_arrival_radius_of_the_goal():
     assert shapely.distance(outside, west.obstacles[0]) >= 1.2 * (1 - 1e-9)
 
 
+def test_the_way_into_an_arrival_disc_by_a_wall_bends_at_its_corner():
+    # The goal is 0.15 from the east wall, so at clearance 1 it is reachable only through the
+    # part of its arrival disc (radius 1) that bulges past the line x = 39: the shortest path
+    # runs up to where the disc's circle crosses that line, then turns into the disc.
+    s = scenario([SQUARE], start=(38, 5), goal=(39.85, 20), tolerance=1.0)
+    path = shortest_path(s, 1.0, arrival=1.0)
+    corner = (39, 20 - math.sqrt(1 - 0.85**2))
+    assert len(path.points) == 3 and path.points[1] == pytest.approx(corner, abs=5e-3)
+    exact = math.dist(s.start, corner) + math.dist(corner, s.goal)
+    assert exact * (1 - 1e-3) < path.length <= exact  # the polygonal disc circumscribes the circle
+
+
 def test_a_goal_near_an_obstacle_is_compared_at_the_paths_own_clearance():
     # The goal is 0.5 from the square; a path that keeps 1.2 and stops within Tol = 1 of it is
     # compared with the optimum that keeps 1.2 until it too is within Tol, and not below 1.
