@@ -537,3 +537,33 @@ def test_holed_workspaces_match_the_dense_graph(seed):
             continue
         assert expected is not None
         assert result.length == pytest.approx(expected[1], rel=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(36.0, 39.95),
+    st.floats(2.0, 38.0),
+    st.floats(0.3, 1.5),
+    st.floats(0.2, 1.5),
+)
+def test_an_optimum_that_stops_on_arrival_is_compared_at_ratio_one(gx, gy, tol, c):
+    """The optimum at clearance c into a goal by the east wall, cut where it comes within Tol:
+    that path is feasible for compare's reference at its own clearance, so its ratio is 1 up to
+    the buffer's overshoot, and never below."""
+    s = scenario([SQUARE], start=(5, 5), goal=(gx, gy), tolerance=tol)
+    try:
+        optimum = shortest_path(s, c, arrival=tol).points
+    except ValueError:  # the disc does not reach past the walls' margin: no such path
+        assume(False)
+    far = np.hypot(*(optimum - s.goal).T) >= 0.99 * tol
+    k = int(np.argmin(far))  # the first point within 0.99·Tol: cut the segment before it
+    a, b = optimum[k - 1], optimum[k]
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if math.dist(a + mid * (b - a), s.goal) >= 0.99 * tol else (lo, mid)
+    cut = np.vstack([optimum[:k], a + hi * (b - a)])
+    line = shapely.LineString(cut)
+    d_min = min(line.distance(s.obstacles[0]), line.distance(shapely.box(0, 0, 40, 40).exterior))
+    ratio = compare(s, cut, d_min, arrived=True)["length_ratio_same_clearance"]
+    assert ratio is not None and 1 - 1e-12 <= ratio < 1.01  # 1e-12: rounding of the sums
