@@ -120,13 +120,13 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     free = np.ones((ny, nx), dtype=bool)
     free[[0, -1], :] = False  # the walls
     free[:, [0, -1]] = False
-    walls = shapely.box(*bounds).exterior
+    frame = shapely.box(*bounds).exterior
     blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
     if obstacles_wkb:
         shapely.prepare(blocked)
         free &= ~shapely.intersects_xy(blocked, gx, gy)
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
-    reach = min(_clearance(start, walls, blocked), _clearance(goal, walls, blocked) + tolerance)
+    reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
     clearance = distance_transform_edt(free, sampling=(hy, hx))
     to_goal = np.hypot(gx - goal[0], gy - goal[1])
     # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
@@ -147,10 +147,11 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
 
 
-def _clearance(xy, walls, blocked) -> float:
+def _clearance(xy, frame, blocked) -> float:
+    """The exact distance from `xy` to the walls (`frame`, the bounds' ring) and obstacles."""
     point = shapely.Point(xy)
     return min(
-        shapely.distance(walls, point),
+        shapely.distance(frame, point),
         shapely.distance(blocked, point) if not blocked.is_empty else math.inf,
     )
 
