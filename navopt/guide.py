@@ -124,7 +124,11 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
     if obstacles_wkb:
         shapely.prepare(blocked)
-        free &= ~shapely.intersects_xy(blocked, gx, gy)
+        # A node within half a cell of an obstacle is blocked, so that a wall thinner than a
+        # cell (a ROS map's one-pixel walls) still blocks a row of nodes the marching cannot
+        # cross; a gap narrower than a cell closes.
+        near = shapely.buffer(blocked, 0.5 * max(hx, hy))
+        free &= ~shapely.intersects_xy(near, gx, gy)
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
     reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
     clearance = distance_transform_edt(free, sampling=(hy, hx))

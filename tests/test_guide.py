@@ -250,6 +250,32 @@ def test_each_path_follows_the_guide_whose_margin_is_nearest_a_quarter_of_its_d2
     assert np.abs(batch.points[0, :n] - batch.points[2, :n]).max() > 1.0
 
 
+def test_a_wall_thinner_than_a_guide_cell_still_blocks_the_guide():
+    """A ROS map's walls are one pixel thick, thinner than the guide's grid spacing (40 / 511 here
+    against 0.02): the grid nodes that straddle such a wall must not let the fast marching
+    through it. The guide's distance at the start is the geodesic one round the wall's end,
+    not the straight 20 through it."""
+    thin = Scenario.from_dict(
+        {
+            "name": "thin",
+            "bounds": [0, 0, 40, 40],
+            "start": [10, 10],
+            "goal": [10, 30],
+            "obstacles": [[[0, 20.0], [38, 20.0], [38, 20.02], [0, 20.02]]],
+            "model": "guided",
+        }
+    )
+    geodesic = shortest_path(thin).length
+    assert geodesic > 55
+    assert thin.guide.remaining([thin.start])[0] == pytest.approx(geodesic, rel=0.02)
+    for time in thin.guide.times:
+        x, y = thin.start
+        for _ in range(400):  # follow the guide alone: it must go round, not through
+            ux, uy = guide_direction(x, y, time, *thin.guide.origin, *thin.guide.spacing)
+            x, y = x + 0.25 * ux, y + 0.25 * uy
+            assert not (x <= 38 and 19.9 <= y <= 20.1), f"through the wall at {x, y}"
+
+
 def test_the_margins_stop_at_the_clearance_a_path_can_keep():
     """No path keeps more clearance than its start has, or than a point within Tol of the goal:
     the margins stop there, the largest margin that can still pay in d_min."""
