@@ -15,6 +15,9 @@ Map kinds (the files are written to a temporary directory and read back by navop
   was found to copy);
 - ros: navigation2's map_circular (benchmarks/data, Apache-2.0): a circular arena with pillars,
   unknown space outside;
+- ros-depot, ros-sandbox: navigation2's depot (a 30 × 15 m building with racks and pillars, walls
+  one pixel thick, 4,288 edges once imported) and TurtleBot3's sandbox (benchmarks/data,
+  Apache-2.0); not in the default kinds (a depot solve takes 7–22 s);
 - maze: three staggered walls that force an S, as SVG.
 
 Each seed draws its own generated maps and pairs (the ROS map is the same file). For each map,
@@ -46,6 +49,8 @@ from navopt.importers.base import clean_polygons
 from navopt.scenario import Scenario
 
 DATA = Path(__file__).resolve().parent / "data"
+# The order the pairs are drawn in: a kind's pairs do not depend on which kinds are run.
+ORDER = ("svg-parking", "svg-warehouse", "movingai", "ros", "maze", "ros-depot", "ros-sandbox")
 HUG = {"svg-parking": 0.02}  # the lot's starts are 2 cm from a car, as in issue 10
 SVG_HEAD = '<svg xmlns="http://www.w3.org/2000/svg" width="{w}cm" height="{h}cm" '
 SVG_HEAD += 'viewBox="0 0 {w} {h}">\n'
@@ -112,6 +117,8 @@ def maps(directory: Path, rng: np.random.Generator) -> dict[str, Path]:
         (directory / name).write_text(text)
         out[kind] = directory / name
     out["ros"] = DATA / "map_circular.yaml"
+    out["ros-depot"] = DATA / "depot.yaml"
+    out["ros-sandbox"] = DATA / "tb3_sandbox.yaml"
     return out
 
 
@@ -205,7 +212,9 @@ def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         files = maps(Path(tmp), rng)
-        for kind in ("svg-parking", "svg-warehouse", "movingai", "ros", "maze"):
+        for kind in ORDER:
+            if kind not in kinds and ORDER.index(kind) > max(map(ORDER.index, kinds)):
+                break  # nothing after this kind is asked for
             scenarios = pairs(files[kind], args.pairs, rng, HUG.get(kind))  # same draws always
             if kind not in kinds:
                 continue
