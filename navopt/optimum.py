@@ -116,12 +116,13 @@ def _solve(
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
         blocked = shapely.union(shapely.difference(blocked, disc), obstacles)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
-        # Where the disc bulges past the walls' margin the room is not convex, and a shortest
-        # path may bend at the corners of the bulge: count the outside of the room as blocked.
-        xmin, ymin, xmax, ymax = bounds
-        pad = max(xmax - xmin, ymax - ymin)
-        outside = shapely.box(xmin - pad, ymin - pad, xmax + pad, ymax + pad).difference(room)
-        blocked = shapely.union(blocked, outside)
+    # A shortest path bends only at convex corners of what blocks it, and the walls block too:
+    # the outside of the room counts as blocked. A box room adds no such corner (its own are
+    # reflex from outside); a room that an arrival disc bulges out of adds the bulge's corners.
+    xmin, ymin, xmax, ymax = bounds
+    pad = max(xmax - xmin, ymax - ymin)
+    outside = shapely.box(xmin - pad, ymin - pad, xmax + pad, ymax + pad).difference(room)
+    blocked = shapely.union(blocked, outside)
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, room, blocked, obstacles, clearance)
     free = room.difference(blocked)
