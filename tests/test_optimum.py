@@ -208,6 +208,19 @@ def test_the_way_into_an_arrival_disc_by_a_wall_bends_at_its_corner():
     assert exact * (1 - 1e-3) < path.length <= exact  # the polygonal disc circumscribes the circle
 
 
+@pytest.mark.parametrize("name", ["env1", "env2", "env3"])
+def test_the_arrival_waiver_leaves_the_paper_workspaces_references_as_they_were(name):
+    """docs/model.md says env1-env3's ratios did not change: their goals are farther from every
+    obstacle than c + Tol at the clearances their paths keep, so the waived disc meets no
+    buffered obstacle and the reference is the same path, to the bit."""
+    s = Scenario.load(SCENARIOS / f"{name}.json")
+    goal_clearance = min(shapely.distance(shapely.Point(s.goal), p) for p in s.obstacles)
+    for c in (0.5, 1.0, 1.7):  # the best HGSA paths keep 1.00-1.62 here (docs/results.md)
+        assert goal_clearance > (c + s.tolerance) * INFLATION
+        waived = shortest_path(s, c, arrival=s.tolerance)
+        assert np.array_equal(waived.points, shortest_path(s, c).points)
+
+
 def test_a_goal_near_an_obstacle_is_compared_at_the_paths_own_clearance():
     # The goal is 0.5 from the square; a path that keeps 1.2 and stops within Tol = 1 of it is
     # compared with the optimum that keeps 1.2 until it too is within Tol, and not below 1.
