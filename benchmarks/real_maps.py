@@ -212,9 +212,8 @@ def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         files = maps(Path(tmp), rng)
-        for kind in ORDER:
-            if kind not in kinds and ORDER.index(kind) > max(map(ORDER.index, kinds)):
-                break  # nothing after this kind is asked for
+        last = max(map(ORDER.index, kinds))  # no later kind is asked for
+        for kind in ORDER[: last + 1]:
             scenarios = pairs(files[kind], args.pairs, rng, HUG.get(kind))  # same draws always
             if kind not in kinds:
                 continue
