@@ -120,7 +120,8 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     free = np.ones((ny, nx), dtype=bool)
     free[[0, -1], :] = False  # the walls
     free[:, [0, -1]] = False
-    frame = shapely.box(*bounds).exterior
+    room = shapely.box(*bounds)
+    frame = room.exterior
     blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
     if obstacles_wkb:
         shapely.prepare(blocked)
@@ -147,7 +148,7 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
             solved[m] = _filled(skfmm.travel_time(phi, speed, dx=(hy, hx)), phi)
     times = np.stack([solved[m] for m in MARGIN_PER_D2 * levels])
     distance = _filled(skfmm.distance(phi, dx=(hy, hx)), phi) + radius
-    walls = pack_edges([shapely.box(*bounds)]).segments
+    walls = pack_edges([room]).segments
     return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
 
 
