@@ -72,6 +72,7 @@ SCENARIOS = (
 )
 QUERY_REPEATS = 20
 OTHER_QUERIES = 20
+MAP_KINDS = ("svg-parking", "svg-warehouse", "movingai", "ros", "maze")  # of real_maps.py
 
 
 def other_queries(scenario: Scenario, count: int = OTHER_QUERIES) -> list[Scenario]:
@@ -122,12 +123,9 @@ def imported_maps() -> dict[str, Scenario]:
     for navopt's own workspaces."""
     from city import city_scenario
 
-    rng = np.random.default_rng(0)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        files = real_maps.maps(pathlib.Path(tmp), rng)
-        for kind in ("svg-parking", "svg-warehouse", "movingai", "ros", "maze"):
-            drawn = real_maps.pairs(files[kind], 10, rng, real_maps.HUG.get(kind))
+        for kind, _, drawn in real_maps.drawn(pathlib.Path(tmp), 0, MAP_KINDS, 10):
             pairs = [Scenario.from_dict(d, source=kind) for d in drawn]
             out[kind] = next((p for p in pairs if _detours(p)), pairs[0])
     out["city"] = city_scenario()

@@ -122,6 +122,18 @@ def maps(directory: Path, rng: np.random.Generator) -> dict[str, Path]:
     return out
 
 
+def drawn(directory: Path, seed: int, kinds, count: int):
+    """(kind, map file, `count` imported scenarios) for each of `kinds` in the draw of `seed`,
+    the maps written to `directory`. Every kind up to the last one asked for is drawn, in ORDER,
+    so a kind's pairs do not depend on which kinds are asked for."""
+    rng = np.random.default_rng(seed)
+    files = maps(directory, rng)
+    for kind in ORDER[: max(map(ORDER.index, kinds)) + 1]:
+        scenarios = pairs(files[kind], count, rng, HUG.get(kind))
+        if kind in kinds:
+            yield kind, files[kind], scenarios
+
+
 def pairs(path: Path, count: int, rng: np.random.Generator, hug: float | None) -> list[dict]:
     """`count` imported scenarios with seeded start/goal pairs (free, reachable, far apart);
     with `hug`, the start is moved to that distance from the obstacle nearest to it."""
@@ -208,15 +220,9 @@ def main() -> None:
 
 def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
     """Draw the maps and pairs of `seed`, solve each pair, and return a table row per map kind."""
-    rng = np.random.default_rng(seed)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        files = maps(Path(tmp), rng)
-        last = max(map(ORDER.index, kinds))  # no later kind is asked for
-        for kind in ORDER[: last + 1]:
-            scenarios = pairs(files[kind], args.pairs, rng, HUG.get(kind))  # same draws always
-            if kind not in kinds:
-                continue
+        for kind, file, scenarios in drawn(Path(tmp), seed, kinds, args.pairs):
             ratios, flat, times, reached = [], [], [], 0
             for k, data in enumerate(scenarios):
                 spec = Scenario.from_dict(data, source=f"{kind}[{k}]")
@@ -237,9 +243,7 @@ def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
                     f"max_steps {spec.max_steps}, {times[-1]:.1f} s",
                     flush=True,
                 )
-            rows.append(
-                (seed, kind, files[kind].name, len(scenarios), reached, ratios, flat, times)
-            )
+            rows.append((seed, kind, file.name, len(scenarios), reached, ratios, flat, times))
     return rows
 
 
