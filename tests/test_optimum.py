@@ -562,7 +562,9 @@ def test_holed_workspaces_match_the_dense_graph(seed):
 def test_an_optimum_that_stops_on_arrival_is_compared_at_ratio_one(gx, gy, tol, c):
     """The optimum at clearance c into a goal by the east wall, cut where it comes within Tol:
     that path is feasible for compare's reference at its own clearance, so its ratio is 1 up to
-    the buffer's overshoot, and never below."""
+    the buffer's overshoot, and never below. This checks compare's clearance, gap and ratio
+    against shortest_path; the path comes from shortest_path itself, so an error in the graph
+    that both share (a missing bend) is left to the exact test above."""
     s = scenario([SQUARE], start=(5, 5), goal=(gx, gy), tolerance=tol)
     try:
         optimum = shortest_path(s, c, arrival=tol).points
