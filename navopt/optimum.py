@@ -103,6 +103,50 @@ def _solve(
     clearance: float,
     arrival: float,
 ) -> OptimalPath:
+    region = _region(bounds, goal, obstacles_wkb, clearance, arrival)
+    for name, xy in (("start", start), ("goal", goal)):
+        _check_free(name, xy, region, clearance)
+    points = np.vstack([start, goal, region.vertices])
+    order = _search(points, region)
+    if order is None:
+        raise NoPathError(
+            f"no path from start {start} to goal {goal} keeps clearance {clearance} "
+            "from the obstacles and walls"
+        )
+    path = points[order[::-1]]
+    path.setflags(write=False)  # the cached result is shared between callers
+    return OptimalPath(
+        points=path,
+        length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
+        clearance=float(shapely.distance(shapely.linestrings(path), region.obstacles))
+        if not region.obstacles.is_empty
+        else math.inf,
+    )
+
+
+@dataclass(frozen=True)
+class _Region:
+    """The free region of one clearance, and its graph's corners and outline index: what every
+    start shares (compare asks from the scenario's start and from a path's last point)."""
+
+    obstacles: BaseGeometry
+    room: BaseGeometry
+    blocked: BaseGeometry
+    free: BaseGeometry
+    vertices: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    outline: tuple
+
+
+@lru_cache(maxsize=16)
+def _region(
+    bounds: tuple[float, ...],
+    goal: tuple[float, float],
+    obstacles_wkb: tuple[bytes, ...],
+    clearance: float,
+    arrival: float,
+) -> _Region:
     obstacles = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))
     room = _shrunk_box(bounds, clearance)
     blocked = (
@@ -123,28 +167,9 @@ def _solve(
     pad = max(xmax - xmin, ymax - ymin)
     outside = shapely.box(xmin - pad, ymin - pad, xmax + pad, ymax + pad).difference(room)
     blocked = shapely.union(blocked, outside)
-    for name, xy in (("start", start), ("goal", goal)):
-        _check_free(name, xy, room, blocked, obstacles, clearance)
     free = room.difference(blocked)
     shapely.prepare(free)
-
-    vertices, before, after = _corners(blocked, room)
-    points = np.vstack([start, goal, vertices])
-    order = _search(points, before, after, free)
-    if order is None:
-        raise NoPathError(
-            f"no path from start {start} to goal {goal} keeps clearance {clearance} "
-            "from the obstacles and walls"
-        )
-    path = points[order[::-1]]
-    path.setflags(write=False)  # the cached result is shared between callers
-    return OptimalPath(
-        points=path,
-        length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
-        clearance=float(shapely.distance(shapely.linestrings(path), obstacles))
-        if not obstacles.is_empty
-        else math.inf,
-    )
+    return _Region(obstacles, room, blocked, free, *_corners(blocked, room), _outline_grid(free))
 
 
 def _shrunk_box(bounds: tuple[float, ...], clearance: float) -> BaseGeometry:
@@ -154,21 +179,14 @@ def _shrunk_box(bounds: tuple[float, ...], clearance: float) -> BaseGeometry:
     return shapely.box(xmin + clearance, ymin + clearance, xmax - clearance, ymax - clearance)
 
 
-def _check_free(
-    name: str,
-    xy: tuple[float, float],
-    room: BaseGeometry,
-    blocked: BaseGeometry,
-    obstacles: BaseGeometry,
-    clearance: float,
-) -> None:
+def _check_free(name: str, xy: tuple[float, float], region: _Region, clearance: float) -> None:
     point = shapely.Point(xy)
-    if not room.covers(point):
+    if not region.room.covers(point):
         raise ValueError(f"{name} {xy} is closer than clearance {clearance} to the bounds walls")
-    if blocked.contains(point):  # a point on the outline is allowed: it is at clearance exactly
+    if region.blocked.contains(point):  # on the outline is allowed: at clearance exactly
         raise ValueError(
-            f"{name} {xy} is {shapely.distance(point, obstacles):.6g} from an obstacle, within "
-            f"clearance {clearance} (polygonal offset {clearance * INFLATION:.6g})"
+            f"{name} {xy} is {shapely.distance(point, region.obstacles):.6g} from an obstacle, "
+            f"within clearance {clearance} (polygonal offset {clearance * INFLATION:.6g})"
         )
 
 
@@ -202,9 +220,7 @@ def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...
     return vertices[inside], before[inside], after[inside]
 
 
-def _search(
-    points: np.ndarray, before: np.ndarray, after: np.ndarray, free: BaseGeometry
-) -> list[int] | None:
+def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     """A* from point 0 to point 1 over the tangent visibility graph, built lazily: a point's edges
     are found when it is settled, and only those that would shorten a path are tested for
     visibility, first against a grid of the free region's outline (a proper crossing of an
@@ -214,10 +230,9 @@ def _search(
     start, or None if the goal cannot be reached."""
     n = len(points)
     corners = points[2:]
-    unit_before = _unit(before - corners)
-    unit_after = _unit(after - corners)
+    unit_before = _unit(region.before - corners)
+    unit_after = _unit(region.after - corners)
     heuristic = np.hypot(*(points - points[1]).T)
-    grid = _outline_grid(free)
     dist = np.full(n, np.inf)
     pred = np.full(n, -1)
     done = np.zeros(n, dtype=bool)
@@ -240,9 +255,9 @@ def _search(
         if len(near) == 0:
             continue
         ends = np.stack([np.broadcast_to(points[u], (len(near), 2)), points[near]], axis=1)
-        open_ = ~_crossing(ends, *grid)
+        open_ = ~_crossing(ends, *region.outline)
         if open_.any():
-            open_[open_] = shapely.covers(free, shapely.linestrings(ends[open_]))
+            open_[open_] = shapely.covers(region.free, shapely.linestrings(ends[open_]))
         for v, d in zip(near[open_].tolist(), through[open_].tolist(), strict=True):
             dist[v] = d
             pred[v] = u
