@@ -1,7 +1,9 @@
 """The guided field (`"model": "guided"`): the paper's repulsion around a guide free of traps.
 
 The guide is a travel time T to the goal, solved once per scenario by fast marching (scikit-fmm)
-on a grid over the bounds, with a speed that slows near obstacles and walls:
+on a grid over the bounds (GUIDE_CELLS nodes along the longer side; the cell is halved, up to
+REFINEMENTS times, while the grid closes every way from start to goal that the exact free region
+has, such as a door narrower than a cell), with a speed that slows near obstacles and walls:
 
     |∇T| = 1 / F,   F = clip((clearance / margin)², SPEED_FLOOR, 1)
 
@@ -39,13 +41,14 @@ import numba
 import numpy as np
 import shapely
 import skfmm
-from scipy.ndimage import distance_transform_edt, map_coordinates
+from scipy.ndimage import distance_transform_edt, label, map_coordinates
 
 from navopt.spatial import edges_near
 from navopt.vectorfield import edge_integral
 from navopt.workspace import pack_edges, point_edge_dist_sq
 
 GUIDE_CELLS = 512  # grid nodes along the longer side of the bounds
+REFINEMENTS = 2  # times the grid may be halved to join a start the exact free region joins
 MARGIN_LEVELS = 6  # guide margins over the D2 bounds (one fast-marching solve each)
 MARGIN_PER_D2 = 0.25  # a path's guide margin is this share of its D2
 SPEED_FLOOR = 1e-3  # least speed of the travel time, at a wall
@@ -106,38 +109,26 @@ def guide_of(scenario) -> Guide:
     )
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=8)
 def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     xmin, ymin, xmax, ymax = bounds
     width, height = xmax - xmin, ymax - ymin
-    cell = max(width, height) / (GUIDE_CELLS - 1)
-    nx = max(int(round(width / cell)) + 1, 3)
-    ny = max(int(round(height / cell)) + 1, 3)
-    hx, hy = width / (nx - 1), height / (ny - 1)
-    xs = xmin + hx * np.arange(nx)
-    ys = ymin + hy * np.arange(ny)
-    gx, gy = np.meshgrid(xs, ys)
-    free = np.ones((ny, nx), dtype=bool)
-    free[[0, -1], :] = False  # the walls
-    free[:, [0, -1]] = False
     room = shapely.box(*bounds)
     frame = room.exterior
     blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
     if obstacles_wkb:
         shapely.prepare(blocked)
-        # A node within half a cell of an obstacle is blocked, so that a wall thinner than a
-        # cell (a ROS map's one-pixel walls) still blocks a row of nodes the marching cannot
-        # cross; a gap narrower than a cell closes.
-        near = shapely.buffer(blocked, 0.5 * max(hx, hy))
-        free &= ~shapely.intersects_xy(near, gx, gy)
+    arrival = min(tolerance / 2, 0.5 * min(width, height))
+    for refinement in range(REFINEMENTS + 1):
+        gx, gy, hx, hy, free = _nodes(bounds, GUIDE_CELLS << refinement, blocked)
+        # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
+        radius = max(arrival, 1.5 * max(hx, hy))
+        if _joined(free, gx, gy, start, goal, radius) or not _connected(room, blocked, start, goal):
+            break
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
     reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
     clearance = distance_transform_edt(free, sampling=(hy, hx))
-    to_goal = np.hypot(gx - goal[0], gy - goal[1])
-    # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
-    radius = min(tolerance / 2, 0.5 * min(width, height))
-    radius = max(radius, 1.5 * max(hx, hy))
-    phi = np.ma.MaskedArray(to_goal - radius, mask=~free)
+    phi = np.ma.MaskedArray(np.hypot(gx - goal[0], gy - goal[1]) - radius, mask=~free)
     # A margin above the reach would lengthen the route and could not raise d_min.
     top = min(d2_bounds[1], max(d2_bounds[0], reach / MARGIN_PER_D2))
     levels = np.geomspace(d2_bounds[0], top, MARGIN_LEVELS)
@@ -150,6 +141,43 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     distance = _filled(skfmm.distance(phi, dx=(hy, hx)), phi) + radius
     walls = pack_edges([room]).segments
     return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
+
+
+def _nodes(bounds, cells: int, blocked) -> tuple:
+    """The grid of `cells` nodes along the bounds' longer side: node coordinates (gx, gy), the
+    spacing (hx, hy), and which nodes are free. The walls' nodes are not, nor any node within half
+    a cell of an obstacle, so that a wall thinner than a cell (a ROS map's one-pixel walls) still
+    blocks a row of nodes the marching cannot cross; a gap narrower than about a cell closes."""
+    xmin, ymin, xmax, ymax = bounds
+    width, height = xmax - xmin, ymax - ymin
+    cell = max(width, height) / (cells - 1)
+    nx = max(int(round(width / cell)) + 1, 3)
+    ny = max(int(round(height / cell)) + 1, 3)
+    hx, hy = width / (nx - 1), height / (ny - 1)
+    gx, gy = np.meshgrid(xmin + hx * np.arange(nx), ymin + hy * np.arange(ny))
+    free = np.ones((ny, nx), dtype=bool)
+    free[[0, -1], :] = False
+    free[:, [0, -1]] = False
+    if not blocked.is_empty:
+        free &= ~shapely.intersects_xy(shapely.buffer(blocked, 0.5 * max(hx, hy)), gx, gy)
+    return gx, gy, hx, hy, free
+
+
+def _joined(free, gx, gy, start, goal, front) -> bool:
+    """Whether the grid joins the start to the goal: a free node the look-ahead can see from the
+    start lies in one connected part (4-neighbour, as the marching spreads) with a node of the
+    goal's front circle."""
+    parts, _ = label(free)
+    cell = max(gx[0, 1] - gx[0, 0], gy[1, 0] - gy[0, 0])
+    seen = np.hypot(gx - start[0], gy - start[1]) <= (LOOKAHEAD + 1.0) * cell
+    near_goal = np.hypot(gx - goal[0], gy - goal[1]) < front
+    return np.intersect1d(parts[seen & free], parts[near_goal & free]).size > 0
+
+
+def _connected(room, blocked, start, goal) -> bool:
+    """Whether start and goal lie in one part of the exact free region (room minus obstacles)."""
+    a, b = shapely.points([start, goal])
+    return any(p.contains(a) and p.contains(b) for p in shapely.get_parts(room.difference(blocked)))
 
 
 def _clearance(xy, frame, blocked) -> float:

@@ -15,7 +15,9 @@ from paper_golden import GOLDEN, records
 
 from navopt import FieldParams, Scenario
 from navopt.guide import (
+    BLOCKED,
     CONE,
+    GUIDE_CELLS,
     MARGIN_LEVELS,
     MARGIN_PER_D2,
     guide_direction,
@@ -274,6 +276,36 @@ def test_a_wall_thinner_than_a_guide_cell_still_blocks_the_guide():
             ux, uy = guide_direction(x, y, time, *thin.guide.origin, *thin.guide.spacing)
             x, y = x + 0.25 * ux, y + 0.25 * uy
             assert not (x <= 38 and 19.9 <= y <= 20.1), f"through the wall at {x, y}"
+
+
+def test_a_door_narrower_than_a_guide_cell_refines_the_grid_until_it_opens():
+    """A passage the exact free region has but the grid closes (a ROS map's one-pixel door, 0.05
+    wide here against a cell of 40 / 511): the guide halves its cell until the start joins the
+    goal, and then leads through the door. Where the exact region is cut, the cell stays."""
+    door = {
+        "name": "door",
+        "bounds": [0, 0, 40, 10],
+        "start": [10, 5],
+        "goal": [30, 5],
+        "obstacles": [
+            [[20, 0], [20.1, 0], [20.1, 4.975], [20, 4.975]],
+            [[20, 5.025], [20.1, 5.025], [20.1, 10], [20, 10]],
+        ],
+        "model": "guided",
+    }
+    opened = guide_of(Scenario.from_dict(door))
+    assert opened.spacing[0] == pytest.approx(40 / (2 * GUIDE_CELLS - 1))
+    assert opened.remaining([door["start"]])[0] == pytest.approx(20, rel=0.01)
+    x, y = door["start"]
+    for _ in range(3000):  # the guide alone, in steps smaller than the door
+        ux, uy = guide_direction(x, y, opened.times[0], *opened.origin, *opened.spacing)
+        x, y = x + 0.01 * ux, y + 0.01 * uy
+        assert not (20 <= x <= 20.1 and abs(y - 5) >= 0.025), f"through the wall at {x, y}"
+    assert math.dist((x, y), door["goal"]) < 0.05
+    shut = {**door, "obstacles": [[[20, 0], [20.1, 0], [20.1, 10], [20, 10]]]}
+    kept = guide_of(Scenario.from_dict(shut))
+    assert kept.spacing[0] == pytest.approx(40 / (GUIDE_CELLS - 1))
+    assert sample(kept.times[0], *door["start"], *kept.origin, *kept.spacing) >= BLOCKED
 
 
 def test_the_margins_stop_at_the_clearance_a_path_can_keep():
