@@ -292,12 +292,21 @@ def step_index(steps, reached, collision, max_steps):
     return np.where(reached, np.where(collision, max_steps + steps, steps), 2.5 * max_steps)
 
 
-def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps):
-    """The four sub-functions f1..f4 of section 4.2, as an (n, 4) array."""
+def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps, remaining=None):
+    """The four sub-functions f1..f4 of section 4.2, as an (n, 4) array.
+
+    `remaining` (the guided model's geodesic distance from each path's end to the goal) brings
+    the guided model's two departures (docs/model.md): an unfinished path's f1 grows by the
+    distance it has left, so that failures still point to the goal, and f4 credits D1 only as
+    far as the path keeps it, 1 / min(D1, d_min), since the guide may carry a path inside D1."""
     f1 = step_index(steps, reached, collision, max_steps) * np.asarray(step, dtype=float)
     f2 = np.asarray(rd_back, dtype=float)
-    f3 = 1.0 / np.maximum(np.asarray(d_min, dtype=float), D_MIN_FLOOR)
+    kept = np.maximum(np.asarray(d_min, dtype=float), D_MIN_FLOOR)
+    f3 = 1.0 / kept
     f4 = 1.0 / np.asarray(d1, dtype=float)
+    if remaining is not None:
+        f1 = f1 + np.where(reached, 0.0, remaining)
+        f4 = 1.0 / np.minimum(d1, kept)
     return np.column_stack(np.broadcast_arrays(f1, f2, f3, f4))
 
 

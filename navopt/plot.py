@@ -153,6 +153,7 @@ def _fitness(scenario: Scenario, s: PathSummary, params: FieldParams) -> float:
         params.step,
         params.d1,
         scenario.max_steps,
+        remaining=scenario.guide.remaining(s.points[-1:]) if scenario.model == "guided" else None,
     )
     return float(weighted_fitness(terms, scenario.weights)[0])
 

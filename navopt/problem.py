@@ -3,7 +3,8 @@
 - Single-objective (default): F = the paper's weighted fitness (eq. 12); failures are already
   penalised inside f1 by eq. 11, so there are no constraints. In the guided model an unfinished
   path's f1 also counts its remaining geodesic distance to the goal (navopt.guide), so among
-  failures the one that got further is better and a population of failures can improve.
+  failures the one that got further is better and a population of failures can improve, and
+  f4 credits D1 only as far as the path keeps it (navopt.metrics.fitness_terms).
 - Multi-objective (`multi_objective=True`): F = (length f1, smoothness f2, safety f3); reaching
   the goal and being collision-free are constraints G ≤ 0:
   G1 = distance left to the goal − Tol (< 0 iff reached), G2 = number of colliding segments.
@@ -64,6 +65,7 @@ def evaluate(scenario: Scenario, X) -> Evaluation:
     paths = navigate_batch(scenario, X)
     metrics = measure_batch(scenario, paths)
     collision = metrics["collisions"] > 0
+    last = paths.points[np.arange(len(X)), paths.steps]
     terms = fitness_terms(
         paths.steps,
         paths.reached,
@@ -73,12 +75,9 @@ def evaluate(scenario: Scenario, X) -> Evaluation:
         X[:, PARAM_NAMES.index("step")],
         X[:, PARAM_NAMES.index("d1")],
         scenario.max_steps,
+        remaining=scenario.guide.remaining(last) if scenario.model == "guided" else None,
     )
-    last = paths.points[np.arange(len(X)), paths.steps]
     goal_gap = np.hypot(*(last - np.asarray(scenario.goal)).T) - scenario.tolerance
-    if scenario.model == "guided":
-        unfinished = ~paths.reached
-        terms[unfinished, 0] += scenario.guide.remaining(last[unfinished])
     return Evaluation(
         paths=paths,
         metrics=metrics,

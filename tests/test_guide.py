@@ -160,6 +160,20 @@ def test_an_unfinished_guided_path_scores_by_the_distance_it_has_left():
     np.testing.assert_array_equal(paper.terms[~paper.paths.reached, 0], eq11[~paper.paths.reached])
 
 
+def test_the_guided_fitness_credits_d1_only_as_far_as_the_path_keeps_it():
+    """The guide may carry a path inside D1 (a start nearer an obstacle than D1, or a step the
+    cone holds to the guide), so the guided f4 is 1 / min(D1, d_min); the paper's stays 1 / D1."""
+    wall = _guided("trap_wall_guided")
+    near = Scenario.from_dict({**wall.to_dict(), "start": [12, 18.7]})  # 0.3 below the wall
+    X = np.array([params(k1=5.0, d1=d1, d2=2.0, step=0.3).to_array() for d1 in (0.01, 0.25, 1.0)])
+    guided = evaluate(near, X)
+    d_min = guided.metrics["d_min"]
+    assert d_min[0] > X[0, 4] and (d_min[1:] < X[1:, 4]).all(), d_min
+    np.testing.assert_array_equal(guided.terms[:, 3], 1 / np.minimum(X[:, 4], d_min))
+    paper = evaluate(dataclasses.replace(near, model="paper"), X)
+    np.testing.assert_array_equal(paper.terms[:, 3], 1 / X[:, 4])
+
+
 def test_the_guided_kernel_ignores_escape_and_batch_equals_single():
     maze = _guided("maze")
     rng = np.random.default_rng(5)
