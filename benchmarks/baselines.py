@@ -72,7 +72,7 @@ SCENARIOS = (
 )
 QUERY_REPEATS = 20
 OTHER_QUERIES = 20
-MAP_KINDS = ("svg-parking", "svg-warehouse", "movingai", "ros", "maze")  # of real_maps.py
+MAP_KINDS = real_maps.KINDS
 
 
 def other_queries(scenario: Scenario, count: int = OTHER_QUERIES) -> list[Scenario]:

@@ -4,6 +4,7 @@ the paths with the optimum at equal clearance.
     python benchmarks/real_maps.py                 # 10 pairs per map, about 2 minutes
     python benchmarks/real_maps.py --seeds 0,1,2,3,4   # five draws of maps and pairs
     python benchmarks/real_maps.py --pairs 3 --kinds maze,ros
+    python benchmarks/real_maps.py --map Berlin_1_256.map   # a map of your own (--kinds too)
 
 Map kinds (the files are written to a temporary directory and read back by navopt.importers):
 
@@ -19,6 +20,10 @@ Map kinds (the files are written to a temporary directory and read back by navop
   one pixel thick, 4,288 edges once imported) and TurtleBot3's sandbox (benchmarks/data,
   Apache-2.0); not in the default kinds (a depot solve takes 7–22 s);
 - maze: three staggered walls that force an S, as SVG.
+
+`--map FILE` (repeatable) adds any map navopt imports, such as a MovingAI benchmark map
+downloaded from movingai.com; its kind is the file's name, and its pairs are drawn from the seed
+alone, in the same way.
 
 Each seed draws its own generated maps and pairs (the ROS map is the same file). For each map,
 start/goal pairs are drawn from the seed: uniform in the largest free region,
@@ -51,6 +56,7 @@ from navopt.scenario import Scenario
 DATA = Path(__file__).resolve().parent / "data"
 # The order the pairs are drawn in: a kind's pairs do not depend on which kinds are run.
 ORDER = ("svg-parking", "svg-warehouse", "movingai", "ros", "maze", "ros-depot", "ros-sandbox")
+KINDS = ORDER[:5]  # run by default
 HUG = {"svg-parking": 0.02}  # the lot's starts are 2 cm from a car, as in issue 10
 SVG_HEAD = '<svg xmlns="http://www.w3.org/2000/svg" width="{w}cm" height="{h}cm" '
 SVG_HEAD += 'viewBox="0 0 {w} {h}">\n'
@@ -183,10 +189,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=10)
     parser.add_argument("--seeds", default="0", help="comma-separated seeds, one draw each")
-    parser.add_argument("--kinds", default="svg-parking,svg-warehouse,movingai,ros,maze")
+    kinds_help = f"of {','.join(ORDER)} (default: {','.join(KINDS)}; none with --map)"
+    parser.add_argument("--kinds", help=kinds_help)
     parser.add_argument("--max-evals", type=int, default=None, help="budget per solve")
+    parser.add_argument("--map", type=Path, action="append", default=[], help="a map file too")
     args = parser.parse_args()
-    kinds = args.kinds.split(",")
+    kinds = args.kinds.split(",") if args.kinds is not None else ([] if args.map else list(KINDS))
     rows = [run_seed(int(seed), kinds, args) for seed in args.seeds.split(",")]
     rows = [row for per_seed in rows for row in per_seed]
     print()
@@ -202,6 +210,7 @@ def main() -> None:
     )
     print("| " + " | ".join(header) + " |")
     print("| --- " * len(header) + "|")
+    kinds += [path.name for path in args.map]
     if len(rows) > len(kinds):  # several seeds: add the pooled rows
         for kind in kinds:
             same = [row for row in rows if row[1] == kind]
@@ -220,31 +229,37 @@ def main() -> None:
 
 def run_seed(seed: int, kinds: list[str], args) -> list[tuple]:
     """Draw the maps and pairs of `seed`, solve each pair, and return a table row per map kind."""
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for kind, file, scenarios in drawn(Path(tmp), seed, kinds, args.pairs):
-            ratios, flat, times, reached = [], [], [], 0
-            for k, data in enumerate(scenarios):
-                spec = Scenario.from_dict(data, source=f"{kind}[{k}]")
-                began = time.perf_counter()
-                result = solve(spec, "hgsa", seed=k, max_evals=args.max_evals)
-                times.append(time.perf_counter() - began)
-                ok = result.reached and not result.collision
-                ratio = result.reference.get("length_ratio_same_clearance") if ok else None
-                reached += ok
-                if ratio is not None:
-                    ratios.append(ratio)
-                if ok and result.reference.get("length_ratio") is not None:
-                    flat.append(result.reference["length_ratio"])
-                print(
-                    f"seed {seed} {kind:14s} pair {k:2d}: {'ok  ' if ok else 'FAIL'} "
-                    f"ratio {ratio if ratio is None else f'{ratio:.3f}'}  "
-                    f"{len(spec.obstacles)} obstacles, {spec.edges.count} edges, "
-                    f"max_steps {spec.max_steps}, {times[-1]:.1f} s",
-                    flush=True,
-                )
-            rows.append((seed, kind, file.name, len(scenarios), reached, ratios, flat, times))
-    return rows
+        draws = list(drawn(Path(tmp), seed, kinds, args.pairs)) if kinds else []
+        for path in args.map:  # each one's pairs from the seed alone
+            rng = np.random.default_rng(seed)
+            draws.append((path.name, path, pairs(path, args.pairs, rng, None)))
+        return [solved(seed, kind, file, scenarios, args) for kind, file, scenarios in draws]
+
+
+def solved(seed: int, kind: str, file: Path, scenarios: list[dict], args) -> tuple:
+    """Solve each of a map's scenarios; its table row."""
+    ratios, flat, times, reached = [], [], [], 0
+    for k, data in enumerate(scenarios):
+        spec = Scenario.from_dict(data, source=f"{kind}[{k}]")
+        began = time.perf_counter()
+        result = solve(spec, "hgsa", seed=k, max_evals=args.max_evals)
+        times.append(time.perf_counter() - began)
+        ok = result.reached and not result.collision
+        ratio = result.reference.get("length_ratio_same_clearance") if ok else None
+        reached += ok
+        if ratio is not None:
+            ratios.append(ratio)
+        if ok and result.reference.get("length_ratio") is not None:
+            flat.append(result.reference["length_ratio"])
+        print(
+            f"seed {seed} {kind:14s} pair {k:2d}: {'ok  ' if ok else 'FAIL'} "
+            f"ratio {ratio if ratio is None else f'{ratio:.3f}'}  "
+            f"{len(spec.obstacles)} obstacles, {spec.edges.count} edges, "
+            f"max_steps {spec.max_steps}, {times[-1]:.1f} s",
+            flush=True,
+        )
+    return (seed, kind, file.name, len(scenarios), reached, ratios, flat, times)
 
 
 def _spread(values: list[float]) -> str:
