@@ -43,6 +43,7 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label, map_coordinates
 
+from navopt.optimum import free_part
 from navopt.spatial import edges_near
 from navopt.vectorfield import edge_integral
 from navopt.workspace import pack_edges, point_edge_dist_sq
@@ -119,12 +120,16 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     if obstacles_wkb:
         shapely.prepare(blocked)
     arrival = min(tolerance / 2, 0.5 * min(width, height))
-    for refinement in range(REFINEMENTS + 1):
-        gx, gy, hx, hy, free = _nodes(bounds, GUIDE_CELLS << refinement, blocked)
+    cells = GUIDE_CELLS
+    while True:
+        gx, gy, hx, hy, free = _nodes(bounds, cells, blocked)
         # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
         radius = max(arrival, 1.5 * max(hx, hy))
-        if _joined(free, gx, gy, start, goal, radius) or not _connected(room, blocked, start, goal):
+        if cells == GUIDE_CELLS << REFINEMENTS or _joined(free, gx, gy, start, goal, radius):
             break
+        if cells == GUIDE_CELLS and free_part(bounds, blocked, start, goal) is None:
+            break  # no finer grid joins what the exact free region does not
+        cells *= 2
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
     reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
     clearance = distance_transform_edt(free, sampling=(hy, hx))
@@ -172,12 +177,6 @@ def _joined(free, gx, gy, start, goal, front) -> bool:
     seen = np.hypot(gx - start[0], gy - start[1]) <= (LOOKAHEAD + 1.0) * cell
     near_goal = np.hypot(gx - goal[0], gy - goal[1]) < front
     return np.intersect1d(parts[seen & free], parts[near_goal & free]).size > 0
-
-
-def _connected(room, blocked, start, goal) -> bool:
-    """Whether start and goal lie in one part of the exact free region (room minus obstacles)."""
-    a, b = shapely.points([start, goal])
-    return any(p.contains(a) and p.contains(b) for p in shapely.get_parts(room.difference(blocked)))
 
 
 def _clearance(xy, frame, blocked) -> float:

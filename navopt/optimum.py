@@ -90,6 +90,16 @@ def shortest_path(
     return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
 
 
+def free_part(bounds, blocked: BaseGeometry, start, goal) -> BaseGeometry | None:
+    """The part of the free region (the bounds minus `blocked`) that holds `start`, or None if
+    `goal` lies in another part: whether the goal can be reached at all, decided exactly."""
+    a, b = shapely.points([start, goal])
+    for part in shapely.get_parts(shapely.box(*bounds).difference(blocked)):
+        if part.contains(a):
+            return part if part.contains(b) else None
+    return None
+
+
 def optimal_length(scenario: Scenario, clearance: float = 0.0) -> float:
     return shortest_path(scenario, clearance).length
 

@@ -24,7 +24,7 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label
 
-from navopt.optimum import NoPathError, optimal_length
+from navopt.optimum import NoPathError, free_part, optimal_length
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
@@ -62,15 +62,12 @@ def measure(scenario: Scenario) -> Measures:
 
 def _region(scenario: Scenario):
     """The part of the free region that holds the start; NoPathError if the goal is elsewhere."""
-    free = shapely.box(*scenario.bounds).difference(shapely.union_all(scenario.obstacles))
-    start, goal = shapely.points(scenario.start), shapely.points(scenario.goal)
-    for part in shapely.get_parts(free):
-        if part.contains(start):
-            if not part.contains(goal):
-                break
-            shapely.prepare(part)
-            return part
-    raise NoPathError(f"goal {scenario.goal} cannot be reached from start {scenario.start}")
+    blocked = shapely.union_all(scenario.obstacles)
+    part = free_part(scenario.bounds, blocked, scenario.start, scenario.goal)
+    if part is None:
+        raise NoPathError(f"goal {scenario.goal} cannot be reached from start {scenario.start}")
+    shapely.prepare(part)
+    return part
 
 
 def _pixel(xy, bounds, hx, hy, shape) -> tuple[int, int]:
