@@ -271,16 +271,8 @@ def test_a_wall_thinner_than_a_guide_cell_still_blocks_the_guide():
     against 0.02): the grid nodes that straddle such a wall must not let the fast marching
     through it. The guide's distance at the start is the geodesic one round the wall's end,
     not the straight 20 through it."""
-    thin = Scenario.from_dict(
-        {
-            "name": "thin",
-            "bounds": [0, 0, 40, 40],
-            "start": [10, 10],
-            "goal": [10, 30],
-            "obstacles": [[[0, 20.0], [38, 20.0], [38, 20.02], [0, 20.02]]],
-            "model": "guided",
-        }
-    )
+    wall = [(0, 20.0), (38, 20.0), (38, 20.02), (0, 20.02)]
+    thin = build([wall], start=(10, 10), goal=(10, 30), bounds=(0, 0, 40, 40), model="guided")
     geodesic = shortest_path(thin).length
     assert geodesic > 55
     assert thin.guide.remaining([thin.start])[0] == pytest.approx(geodesic, rel=0.02)
@@ -296,30 +288,24 @@ def test_a_door_narrower_than_a_guide_cell_refines_the_grid_until_it_opens():
     """A passage the exact free region has but the grid closes (a ROS map's one-pixel door, 0.05
     wide here against a cell of 40 / 511): the guide halves its cell until the start joins the
     goal, and then leads through the door. Where the exact region is cut, the cell stays."""
-    door = {
-        "name": "door",
-        "bounds": [0, 0, 40, 10],
-        "start": [10, 5],
-        "goal": [30, 5],
-        "obstacles": [
-            [[20, 0], [20.1, 0], [20.1, 4.975], [20, 4.975]],
-            [[20, 5.025], [20.1, 5.025], [20.1, 10], [20, 10]],
-        ],
-        "model": "guided",
-    }
-    opened = guide_of(Scenario.from_dict(door))
+
+    def walled(*parts):
+        return build(parts, start=(10, 5), goal=(30, 5), bounds=(0, 0, 40, 10), model="guided")
+
+    door = walled([(20, 0), (20.1, 0), (20.1, 4.975), (20, 4.975)],
+                  [(20, 5.025), (20.1, 5.025), (20.1, 10), (20, 10)])  # fmt: skip
+    opened = guide_of(door)
     assert opened.spacing[0] == pytest.approx(40 / (2 * GUIDE_CELLS - 1))
-    assert opened.remaining([door["start"]])[0] == pytest.approx(20, rel=0.01)
-    x, y = door["start"]
+    assert opened.remaining([door.start])[0] == pytest.approx(20, rel=0.01)
+    x, y = door.start
     for _ in range(3000):  # the guide alone, in steps smaller than the door
         ux, uy = guide_direction(x, y, opened.times[0], *opened.origin, *opened.spacing)
         x, y = x + 0.01 * ux, y + 0.01 * uy
         assert not (20 <= x <= 20.1 and abs(y - 5) >= 0.025), f"through the wall at {x, y}"
-    assert math.dist((x, y), door["goal"]) < 0.05
-    shut = {**door, "obstacles": [[[20, 0], [20.1, 0], [20.1, 10], [20, 10]]]}
-    kept = guide_of(Scenario.from_dict(shut))
+    assert math.dist((x, y), door.goal) < 0.05
+    kept = guide_of(walled([(20, 0), (20.1, 0), (20.1, 10), (20, 10)]))  # the door shut
     assert kept.spacing[0] == pytest.approx(40 / (GUIDE_CELLS - 1))
-    assert sample(kept.times[0], *door["start"], *kept.origin, *kept.spacing) >= BLOCKED
+    assert sample(kept.times[0], *door.start, *kept.origin, *kept.spacing) >= BLOCKED
 
 
 def test_the_margins_stop_at_the_clearance_a_path_can_keep():
