@@ -303,8 +303,9 @@ def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps
     f2 = np.asarray(rd_back, dtype=float)
     kept = np.maximum(np.asarray(d_min, dtype=float), D_MIN_FLOOR)
     f3 = 1.0 / kept
-    f4 = 1.0 / np.asarray(d1, dtype=float)
-    if remaining is not None:
+    if remaining is None:
+        f4 = 1.0 / np.asarray(d1, dtype=float)
+    else:
         f1 = f1 + np.where(reached, 0.0, remaining)
         f4 = 1.0 / np.minimum(d1, kept)
     return np.column_stack(np.broadcast_arrays(f1, f2, f3, f4))
