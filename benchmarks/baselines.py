@@ -72,7 +72,6 @@ SCENARIOS = (
 )
 QUERY_REPEATS = 20
 OTHER_QUERIES = 20
-MAP_KINDS = real_maps.KINDS
 
 
 def other_queries(scenario: Scenario, count: int = OTHER_QUERIES) -> list[Scenario]:
@@ -125,7 +124,7 @@ def imported_maps() -> dict[str, Scenario]:
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for kind, _, drawn in real_maps.drawn(pathlib.Path(tmp), 0, MAP_KINDS, 10):
+        for kind, _, drawn in real_maps.drawn(pathlib.Path(tmp), 0, real_maps.KINDS, 10):
             pairs = [Scenario.from_dict(d, source=kind) for d in drawn]
             out[kind] = next((p for p in pairs if _detours(p)), pairs[0])
     out["city"] = city_scenario()

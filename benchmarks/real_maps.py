@@ -18,7 +18,7 @@ Map kinds (the files are written to a temporary directory and read back by navop
   unknown space outside;
 - ros-depot, ros-sandbox: navigation2's depot (a 30 × 15 m building with racks and pillars, walls
   one pixel thick, 4,288 edges once imported) and TurtleBot3's sandbox (benchmarks/data,
-  Apache-2.0); not in the default kinds (a depot solve takes 7–22 s);
+  Apache-2.0); not in the default kinds (a depot solve takes 1–22 s);
 - maze: three staggered walls that force an S, as SVG.
 
 `--map FILE` (repeatable) adds any map navopt imports, such as a MovingAI benchmark map
@@ -210,9 +210,8 @@ def main() -> None:
     )
     print("| " + " | ".join(header) + " |")
     print("| --- " * len(header) + "|")
-    kinds += [path.name for path in args.map]
-    if len(rows) > len(kinds):  # several seeds: add the pooled rows
-        for kind in kinds:
+    if "," in args.seeds:  # several seeds: add the pooled rows
+        for kind in dict.fromkeys(row[1] for row in rows):
             same = [row for row in rows if row[1] == kind]
             pooled = [sum((row[k] for row in same), []) for k in (5, 6, 7)]
             rows.append(
@@ -245,6 +244,7 @@ def solved(seed: int, kind: str, file: Path, scenarios: list[dict], args) -> tup
         began = time.perf_counter()
         result = solve(spec, "hgsa", seed=k, max_evals=args.max_evals)
         times.append(time.perf_counter() - began)
+        nodes = "×".join(map(str, spec.guide.distance.shape[::-1]))  # refined where doors close
         ok = result.reached and not result.collision
         ratio = result.reference.get("length_ratio_same_clearance") if ok else None
         reached += ok
@@ -256,7 +256,7 @@ def solved(seed: int, kind: str, file: Path, scenarios: list[dict], args) -> tup
             f"seed {seed} {kind:14s} pair {k:2d}: {'ok  ' if ok else 'FAIL'} "
             f"ratio {ratio if ratio is None else f'{ratio:.3f}'}  "
             f"{len(spec.obstacles)} obstacles, {spec.edges.count} edges, "
-            f"max_steps {spec.max_steps}, {times[-1]:.1f} s",
+            f"max_steps {spec.max_steps}, guide {nodes} nodes, {times[-1]:.1f} s",
             flush=True,
         )
     return (seed, kind, file.name, len(scenarios), reached, ratios, flat, times)
