@@ -4,12 +4,9 @@ Data flows one way: scenario file → Scenario (workspace) → field → navigat
 NavigationProblem → algorithm → result → store, report, figures.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from navopt.kernel_cache import keep_out_of_the_package
 
-try:
-    __version__ = version("navopt")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0+unknown"
+keep_out_of_the_package()  # before any kernel is decorated
 
 # ruff: noqa: E402
 from navopt.metrics import measure
@@ -19,8 +16,10 @@ from navopt.problem import NavigationProblem, evaluate
 from navopt.scenario import Scenario, ScenarioError
 from navopt.solver import SolveResult, solve
 from navopt.vectorfield import field
+from navopt.version import __version__
 
 __all__ = [
+    "__version__",
     "PARAM_NAMES",
     "FieldParams",
     "NavigationProblem",

@@ -36,13 +36,17 @@ class UsageProblem(ValueError):
 
 
 def _user_error_types() -> tuple[type[BaseException], ...]:
-    from navopt.importers import MapError
-    from navopt.planners import PlannerError
-    from navopt.registry import PluginError
-    from navopt.scenario import ScenarioError
-    from navopt.solver import ResultError
-    from navopt.study import StudyError
-
+    """The error types that mean bad input. Never raises: the error handler asks for them, and a
+    broken install (a module that fails to import) must still end in one line, not a traceback."""
+    try:
+        from navopt.importers import MapError
+        from navopt.planners import PlannerError
+        from navopt.registry import PluginError
+        from navopt.scenario import ScenarioError
+        from navopt.solver import ResultError
+        from navopt.study import StudyError
+    except Exception:
+        return (UsageProblem,)
     return (
         ScenarioError,
         PluginError,
@@ -81,7 +85,7 @@ def _reported() -> Iterator[None]:
     except typer.Exit:
         raise
     except _user_error_types() as exc:
-        typer.echo(f"error: {exc}", err=True)
+        typer.echo(f"error: {_said(exc)}", err=True)
         raise typer.Exit(2) from None
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
@@ -93,10 +97,19 @@ def _reported() -> Iterator[None]:
         if os.environ.get("NAVOPT_DEBUG"):
             raise
         typer.echo(
-            f"internal error: {type(exc).__name__}: {exc} (set NAVOPT_DEBUG=1 for a traceback)",
+            f"internal error: {type(exc).__name__}: {_said(exc)} "
+            "(set NAVOPT_DEBUG=1 for a traceback)",
             err=True,
         )
         raise typer.Exit(1) from None
+
+
+def _said(exc: BaseException) -> str:
+    """An exception's message, or a word that it has none that can be printed."""
+    try:
+        return str(exc)
+    except Exception:
+        return "(its message cannot be printed)"
 
 
 def _complete_algorithm(incomplete: str) -> list[str]:
@@ -822,9 +835,9 @@ def _study_progress():
 
 def _version(value: bool):
     if value:
-        import navopt
+        from navopt.version import __version__
 
-        typer.echo(f"navopt {navopt.__version__}")
+        typer.echo(f"navopt {__version__}")
         raise typer.Exit()
 
 

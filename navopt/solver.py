@@ -29,7 +29,6 @@ from pydantic import (
 from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
-import navopt
 from navopt.algorithms.termination import (
     MAX_GENERATIONS,
     STALL_GENERATIONS,
@@ -41,6 +40,7 @@ from navopt.params import FieldParams
 from navopt.problem import Evaluation, NavigationProblem, evaluate
 from navopt.registry import load_plugin
 from navopt.scenario import XY, Finite, Scenario, describe_validation_error
+from navopt.version import __version__
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class SolveResult(RunRecord):
     path: np.ndarray
     history: list[dict[str, float]] = field(default_factory=list)
     reference: dict[str, Any] = field(default_factory=dict)  # navopt.optimum.compare
-    version: str = navopt.__version__
+    version: str = __version__
 
     def to_dict(self) -> dict[str, Any]:
         return {

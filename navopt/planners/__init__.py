@@ -28,12 +28,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-import navopt
 from navopt.metrics import measure
 from navopt.navigator import Path
 from navopt.optimum import compare
 from navopt.registry import PLANNERS, PluginError, load_plugin
 from navopt.scenario import Scenario
+from navopt.version import __version__
 
 DEFAULT_ITERATIONS = 2000
 
@@ -112,7 +112,7 @@ class PlanResult:
     time_s: float
     reference: dict[str, Any]  # navopt.optimum.compare
     scenario_spec: dict[str, Any]
-    version: str = navopt.__version__
+    version: str = __version__
 
     @property
     def reproducible(self) -> bool:

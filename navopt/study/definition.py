@@ -11,10 +11,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import navopt
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.registry import PLANNERS, PluginError, load_plugin
 from navopt.scenario import Scenario
+from navopt.version import __version__
 
 ALL = "*"  # key of `options` that applies to every algorithm (of `planner_options`: planner)
 
@@ -77,7 +77,7 @@ class StudyDefinition:
     stall_generations: int = STALL_GENERATIONS
     max_generations: int = MAX_GENERATIONS
     stall_tolerance: float = 0.0
-    navopt_version: str = navopt.__version__
+    navopt_version: str = __version__
     # per planner, every planner present: {"options": {...}, "budget": Budget.to_dict(),
     # "clearance": c, "simplify": bool}
     planners: dict[str, dict[str, Any]] = field(default_factory=dict)
