@@ -4,7 +4,8 @@ navigation and the metrics.
 For each algorithm (the built-ins ga, sa, hgsa, nsga2 and, if installed, navopt-extras' de,
 cmaes, pso) one solve on one scenario with a fixed seed, repeated; the fastest repeat is
 reported (every repeat does the same work, the seed fixes it). Time spent inside
-`navopt.problem.evaluate` (navigate, measure, score a batch) is measured by wrapping it with a
+`navopt.evaluation.problem.evaluate` (navigate, measure, score a batch) is measured by wrapping it
+with a
 timer; everything else in the wall time of `navopt.solve` is framework overhead: the
 algorithm's own operators, pymoo's Population/Individual bookkeeping, the termination, the
 callback. The project's target is overhead below the navigation time at population 50, i.e. an
@@ -28,7 +29,7 @@ from pathlib import Path
 import numba
 
 import navopt
-import navopt.problem
+import navopt.evaluation.problem
 import navopt.solver
 from navopt.algorithms.termination import StallTermination
 from navopt.registry import find_plugins
@@ -71,7 +72,7 @@ def measure(scenario, algo: str, seed: int, repeats: int, options: dict) -> dict
     best = None
     for _ in range(repeats):
         # navigation + metrics + fitness, as called by the problem and by solve
-        nav = Stopwatch((navopt.problem, "evaluate"), (SOLVE, "evaluate"))
+        nav = Stopwatch((navopt.evaluation.problem, "evaluate"), (SOLVE, "evaluate"))
         # navopt's own per-generation framework: the stop criterion and the history callback
         framework = Stopwatch((StallTermination, "update"), (SOLVE._History, "notify"))
         with nav, framework:
@@ -132,7 +133,7 @@ def main(argv=None) -> None:
             f"{r['evals_per_s']:>8.0f} {r['fitness']:>8.3f}"
         )
     print(
-        "nav = inside navopt.problem.evaluate (navigation + metrics + fitness); "
+        "nav = inside navopt.evaluation.problem.evaluate (navigation + metrics + fitness); "
         "other = the rest of navopt.solve; navopt % = the part of other in navopt's "
         "termination and history callback"
     )

@@ -16,7 +16,8 @@ For each scenario and seed:
   by the start's and the goal's clearance (the field stops within Tol of the goal, so it may keep
   more than the goal has, and a planner cannot).
 
-Every path is measured by navopt (navopt.metrics, navopt.optimum.compare). A run succeeds when
+Every path is measured by navopt (navopt.evaluation.metrics,
+navopt.geometry.optimum.against_optimum). A run succeeds when
 its path reaches the goal collision-free; the other columns are means over the successful runs.
 Cost is counted the way each method is used: the field is tuned once per workspace (tune s: the
 optimisation's wall time), then each query is one navigation with the tuned parameters (query
@@ -47,10 +48,11 @@ import time
 import numpy as np
 import shapely
 
-from navopt.navigator import navigate
-from navopt.optimum import optimal_length
+from navopt.evaluation.judge import judge
+from navopt.evaluation.navigator import navigate
+from navopt.geometry.optimum import optimal_length
 from navopt.pareto import run_pareto
-from navopt.planners import judge, plan
+from navopt.planners import plan
 from navopt.scenario import Scenario
 from navopt.solver import solve
 
@@ -144,11 +146,11 @@ def _row(
     query_s: float,
     carries: float | None = None,
 ) -> dict:
-    metrics, reached, collision, ref = judge(scenario, points)
-    ok = reached and not collision
+    verdict = judge(scenario, points)
+    metrics, ok = verdict.metrics, verdict.arrived
     return {
         "ok": ok,
-        "ratio": ref["length_ratio_same_clearance"] if ok else None,
+        "ratio": verdict.reference["length_ratio_same_clearance"] if ok else None,
         "d_min": metrics["d_min"],
         "aol": metrics["angle_over_length"],
         "turn": math.degrees(metrics["max_turn"]),

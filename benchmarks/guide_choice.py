@@ -1,20 +1,24 @@
 """Which guide for the guided model (docs/model.md): the fast-marching travel time that
-navopt.guide uses, or attraction toward the next corner of the shortest path visible from the robot.
+navopt.models.guided uses, or attraction toward the next corner of the shortest path visible from
+the robot.
 
     python benchmarks/guide_choice.py [--rows N]
 
-Both guides drive the same navigator (navopt.navigator's guided kernel: per-edge repulsion with
-walls, the step kept within navopt.guide.CONE of the guide, a straight last step). The corner guide
+Both guides drive the same navigator (navopt.evaluation.navigator's guided kernel: per-edge
+repulsion with
+walls, the step kept within navopt.models.guided.CONE of the guide, a straight last step). The
+corner guide
 is a prototype written here: each step tests every corner of the obstacles (and the goal) for
 visibility against every edge and heads for the visible one with the least straight distance plus
 geodesic distance to the goal (Dijkstra over the whole tangent visibility graph of every outline
-vertex, as navopt.optimum built it before its lazy A*).
+vertex, as navopt.geometry.optimum built it before its lazy A*).
 
 Printed per scenario: the time to build the fmm guide (`guide_of`, first call); then per guide:
 the cost of one step (ns, one thread), the share of N random parameter rows (uniform in the
 scenario's bounds, seed 0) that reach the goal collision-free and the share that collide, and for
 those reaching it the median and worst length ratio to the optimum at the path's own clearance
-(navopt.optimum.compare). `--city` adds the 256 × 256 city of benchmarks/city.py (4,304 edges):
+(navopt.geometry.optimum.against_optimum). `--city` adds the 256 × 256 city of benchmarks/city.py
+(4,304 edges):
 its guide's build time and the fmm guide's rows only (the corner prototype would test thousands
 of corners against thousands of edges at every step).
 """
@@ -33,12 +37,12 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from navopt import Scenario
-from navopt.guide import guide_of, guided_repulsion_at, within_cone
-from navopt.metrics import measure_batch
-from navopt.navigator import PathBatch, navigate_batch
-from navopt.optimum import compare
-from navopt.vectorfield import goal_offset
-from navopt.workspace import AX, AY, BX, BY, segments_touch
+from navopt.evaluation.metrics import measure_batch
+from navopt.evaluation.navigator import PathBatch, navigate_batch
+from navopt.geometry.optimum import against_optimum
+from navopt.geometry.workspace import AX, AY, BX, BY, segments_touch
+from navopt.models.base import goal_offset
+from navopt.models.guided import guide_of, guided_repulsion_at, within_cone
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from brute_force import dense_graph  # noqa: E402  (the oracles of the tests)
@@ -100,7 +104,7 @@ def corner_direction(x, y, corners, geo, seg):
 
 @numba.njit(cache=True, error_model="numpy")
 def navigate_corners(out, start, goal, tol, max_steps, p, seg, corners, geo, walls, grid):
-    """navopt.navigator._navigate_guided_into with the corner guide in place of the FMM one."""
+    """navopt.models.guided.navigate_into with the corner guide in place of the FMM one."""
     x, y = start[0], start[1]
     attract = p[1] * p[0]
     repulse = p[3] * p[2]
@@ -165,7 +169,7 @@ def summary(scenario: Scenario, batch: PathBatch) -> str:
     ok = np.flatnonzero(batch.reached & (metrics["collisions"] == 0))
     ratios = []
     for k in ok[:60]:  # each distinct clearance is a new reference solve
-        ref = compare(
+        ref = against_optimum(
             scenario, batch.points[k, : batch.steps[k] + 1], metrics["d_min"][k], arrived=True
         )
         if ref["length_ratio_same_clearance"] is not None:

@@ -4,7 +4,7 @@
 
 Prints per scenario and algorithm how many runs reached the goal collision-free, and the median
 and worst length ratio to the optimum at the path's own clearance (`length_ratio_same_clearance`
-of the result; navopt.optimum.compare), with the wall time of the ten runs.
+of the result; navopt.geometry.optimum.against_optimum), with the wall time of the ten runs.
 """
 
 from __future__ import annotations

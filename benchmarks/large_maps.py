@@ -14,7 +14,7 @@ and evaluations/s (`navopt.evaluate`: navigation + metrics + fitness) at populat
 the mean steps a path takes; each map with its own model (env2: the paper's, the city: the
 guided one its importer switches on). Then one HGSA solve on the city, `navopt.solve(city,
 "hgsa", seed=S)` in its two parts, each timed: the optimisation (navopt.solver.optimise), then
-the comparison of the best path with the reference optima (navopt.optimum.compare).
+the comparison of the best path with the reference optima (navopt.geometry.optimum.against_optimum).
 Timing as in benchmarks/throughput.py: best of several rounds after a warm-up.
 """
 
@@ -29,8 +29,8 @@ import numba
 import numpy as np
 
 import navopt
-from navopt.metrics import measure_batch
-from navopt.optimum import compare
+from navopt.evaluation.metrics import measure_batch
+from navopt.geometry.optimum import against_optimum
 from navopt.solver import optimise
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -110,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     print()
     if not args.no_solve:
-        # navopt.solve = this optimisation + navopt.optimum.compare of the best path, timed
+        # navopt.solve = this optimisation + navopt.geometry.optimum.against_optimum of the best
+        # path, timed
         # apart: the references are cached per scenario and clearance.
         print(f'One HGSA solve: navopt.solver.optimise(city, "hgsa", seed={args.seed})')
         t0 = time.perf_counter()
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         pick = int(np.argmin(usable if np.isfinite(usable).any() else final.fitness))
         path, metrics = final.path(pick), final.metrics_of(pick)
         t0 = time.perf_counter()
-        ref = compare(
+        ref = against_optimum(
             town, path.points, metrics["d_min"], arrived=path.reached and not path.collision
         )
         lengths = f"optimum {ref['optimal_length']:.1f} at clearance 0"
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{ref['reference_clearance']:.3g}"
             )
         print(
-            f"  compare, the rest of navopt.solve (navopt.optimum): "
+            f"  compare, the rest of navopt.solve (navopt.geometry.optimum): "
             f"{time.perf_counter() - t0:.1f} s; {lengths}"
         )
     print(f"  load average at end: {load()}")

@@ -30,7 +30,8 @@ start/goal pairs are drawn from the seed: uniform in the largest free region,
 at least a third of its bounding box's diagonal apart. Each pair is imported with `import_map` (the
 guided model, fitted settings) and solved once by `navopt.solve(..., "hgsa", seed=k)`. A pair
 succeeds when the path reaches the goal collision-free; the length ratio is the result's
-`length_ratio_same_clearance` (navopt.optimum.compare), which is null where compare finds no
+`length_ratio_same_clearance` (navopt.geometry.optimum.against_optimum), which is null where
+against_optimum finds no
 reference at the path's clearance; `length_ratio` (the optimum at clearance 0) is printed
 beside it. The table prints per seed and map the success rate and the median and worst ratios
 over the successful pairs, and with several seeds the same over all of them per map kind.
@@ -244,7 +245,9 @@ def solved(seed: int, kind: str, file: Path, scenarios: list[dict], args) -> tup
         began = time.perf_counter()
         result = solve(spec, "hgsa", seed=k, max_evals=args.max_evals)
         times.append(time.perf_counter() - began)
-        nodes = "×".join(map(str, spec.guide.distance.shape[::-1]))  # refined where doors close
+        nodes = "×".join(
+            map(str, spec.precomputed.distance.shape[::-1])
+        )  # refined where doors close
         ok = result.reached and not result.collision
         ratio = result.reference.get("length_ratio_same_clearance") if ok else None
         reached += ok

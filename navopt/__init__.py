@@ -9,13 +9,12 @@ from navopt.kernel_cache import keep_out_of_the_package
 keep_out_of_the_package()  # before any kernel is decorated
 
 # ruff: noqa: E402
-from navopt.metrics import measure
-from navopt.navigator import Path, PathBatch, navigate, navigate_batch
+from navopt.evaluation.metrics import measure
+from navopt.evaluation.navigator import Path, PathBatch, field, navigate, navigate_batch
+from navopt.evaluation.problem import NavigationProblem, evaluate
 from navopt.params import PARAM_NAMES, FieldParams
-from navopt.problem import NavigationProblem, evaluate
 from navopt.scenario import Scenario, ScenarioError
 from navopt.solver import SolveResult, solve
-from navopt.vectorfield import field
 from navopt.version import __version__
 
 __all__ = [

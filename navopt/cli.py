@@ -7,7 +7,6 @@ Progress goes to stderr, summaries and `--json` documents to stdout.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -15,7 +14,6 @@ import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -40,6 +38,7 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
     broken install (a module that fails to import) must still end in one line, not a traceback."""
     try:
         from navopt.importers import MapError
+        from navopt.models import ModelError
         from navopt.planners import PlannerError
         from navopt.registry import PluginError
         from navopt.scenario import ScenarioError
@@ -54,6 +53,7 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
         ResultError,
         StudyError,
         MapError,
+        ModelError,
         UsageProblem,
     )
 
@@ -226,11 +226,19 @@ PlotOption = Annotated[
 JsonOption = Annotated[bool, typer.Option("--json", help="Print the result JSON.")]
 
 
-class Model(str, Enum):
-    """The fields of navopt.scenario.MODELS, as `--model` choices."""
+def _complete_model(incomplete: str) -> list[str]:
+    from navopt import models
 
-    paper = "paper"
-    guided = "guided"
+    return [name for name in models.names() if name.startswith(incomplete)]
+
+
+ModelOption = Annotated[
+    str | None,
+    typer.Option(
+        help="The field model to follow (a name of navopt.models), overriding the scenario's.",
+        autocompletion=_complete_model,
+    ),
+]
 
 
 @app.command()
@@ -248,9 +256,7 @@ def solve(
     out: OutOption = None,
     plot: PlotOption = None,
     as_json: JsonOption = False,
-    model: Annotated[
-        Model | None, typer.Option(help="The field to follow, overriding the scenario's model.")
-    ] = None,
+    model: ModelOption = None,
 ):
     """Tune the field's seven parameters for SCENARIO and report the best path."""
     with _reported():
@@ -259,7 +265,7 @@ def solve(
 
         spec = Scenario.load(scenario)
         if model is not None:
-            spec = dataclasses.replace(spec, model=model.value)
+            spec = spec.with_model(model)
         options = _parse_options(option)
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
@@ -644,7 +650,7 @@ def compare(
 ):
     """The paper's Fig. 3 beside its Fig. 5: a path with poor parameters and the optimised one."""
     with _reported():
-        from navopt.navigator import navigate
+        from navopt.evaluation.navigator import navigate
         from navopt.solver import read_result
 
         data = read_result(result)

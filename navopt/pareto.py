@@ -33,9 +33,9 @@ from pymoo.indicators.hv import HV
 from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
-from navopt.metrics import D_MIN_FLOOR
+from navopt.evaluation.problem import OBJECTIVE_NAMES
+from navopt.models.base import D_MIN_FLOOR
 from navopt.params import FieldParams
-from navopt.problem import OBJECTIVE_NAMES
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import Progress, RunRecord, optimise

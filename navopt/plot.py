@@ -15,7 +15,6 @@ anyone who wants a figure of their own layout.
 
 from __future__ import annotations
 
-import math
 import sys
 import warnings
 from collections.abc import Mapping, Sequence
@@ -33,12 +32,13 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 
+from navopt.evaluation.judge import judge
+from navopt.evaluation.metrics import weighted_fitness
+from navopt.evaluation.navigator import Path, PathBatch, navigate
+from navopt.evaluation.navigator import field as field_vectors
 from navopt.files import atomic_path
-from navopt.metrics import fitness_terms, measure, weighted_fitness
-from navopt.navigator import Path, navigate
 from navopt.params import FieldParams
 from navopt.scenario import Scenario
-from navopt.vectorfield import field as field_vectors
 
 FORMATS = ("png", "svg", "pdf")
 
@@ -78,7 +78,8 @@ _OBJECTIVE_LABELS = (
 
 @dataclass(frozen=True)
 class PathSummary:
-    """A polyline through a scenario: its metrics (navopt.metrics), whether it reached the goal,
+    """A polyline through a scenario: its metrics (navopt.evaluation.metrics), whether it reached
+    the goal,
     the point of the path nearest to an obstacle and that obstacle's nearest point, and where the
     path first touches an obstacle or leaves the bounds."""
 
@@ -100,30 +101,31 @@ def _as_points(path) -> np.ndarray:
 
 
 def _as_path(points: np.ndarray) -> Path:
-    """Points as a `Path`, for navopt.metrics and `Path.length`, which read only the points."""
+    """Points as a `Path`, for navopt.evaluation.metrics and `Path.length`, which read only the
+    points."""
     return Path(points, reached=False, collision=False, steps=len(points) - 1)
 
 
 def summarise(scenario: Scenario, path) -> PathSummary:
     """Describe a path (a `Path` or an (n, 2) array) in `scenario`."""
     pts = _as_points(path)
-    reached = bool(math.hypot(*(pts[-1] - np.asarray(scenario.goal))) < scenario.tolerance)
-    metrics = measure(scenario, _as_path(pts))
-    collision = metrics["collisions"] > 0
+    verdict = judge(scenario, pts, reference=False)
     blocked = shapely.union_all(scenario.obstacles)
     nearest = None
-    if scenario.obstacles:  # where d_min is attained: navopt.metrics gives only its value
+    if scenario.obstacles:  # where d_min is attained: the metrics give only its value
         line = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
         on_path, on_obstacle = shapely.ops.nearest_points(line, blocked)
-        nearest = (np.array(on_path.coords[0]), np.array(on_obstacle.coords[0]), metrics["d_min"])
+        d_min = verdict.metrics["d_min"]
+        nearest = (np.array(on_path.coords[0]), np.array(on_obstacle.coords[0]), d_min)
+    hit = verdict.collision and len(pts) > 1
     return PathSummary(
         points=pts,
         steps=len(pts) - 1,
-        reached=reached,
-        collision=collision,
-        metrics=metrics,
+        reached=verdict.reached,
+        collision=verdict.collision,
+        metrics=verdict.metrics,
         nearest=nearest,
-        first_hit=_first_hit(scenario, pts, blocked) if collision and len(pts) > 1 else None,
+        first_hit=_first_hit(scenario, pts, blocked) if hit else None,
     )
 
 
@@ -143,18 +145,15 @@ def _first_hit(scenario: Scenario, pts: np.ndarray, blocked) -> np.ndarray | Non
 
 
 def _fitness(scenario: Scenario, s: PathSummary, params: FieldParams) -> float:
-    """Eq. 12 for a path and the parameters that produced it."""
-    terms = fitness_terms(
-        s.steps,
-        s.reached,
-        s.collision,
-        s.metrics["rd_back"],
-        s.metrics["d_min"],
-        params.step,
-        params.d1,
-        scenario.max_steps,
-        remaining=scenario.guide.remaining(s.points[-1:]) if scenario.model == "guided" else None,
+    """Eq. 12 for a path and the parameters that produced it, by the scenario's model's terms."""
+    one = PathBatch(
+        points=s.points[None],
+        steps=np.array([s.steps]),
+        reached=np.array([s.reached]),
+        stuck_at=np.array([-1]),
     )
+    metrics = {name: np.array([value]) for name, value in s.metrics.items()}
+    terms = scenario.field_model.fitness_terms(scenario, params.to_array()[None], one, metrics)
     return float(weighted_fitness(terms, scenario.weights)[0])
 
 

@@ -42,8 +42,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter
 from scipy.stats import mannwhitneyu
 
+from navopt.evaluation.navigator import navigate
 from navopt.files import write_text
-from navopt.navigator import navigate
 from navopt.params import FieldParams
 from navopt.plot import (
     SERIES_COLORS,
@@ -233,7 +233,8 @@ def compare(
 
 def length_ratio_at_equal_clearance(result: Mapping[str, Any]) -> float | None:
     """A successful path's length over the optimum that keeps the path's own clearance
-    (`navopt.optimum.compare`). A path that touches an obstacle (d_min 0) keeps clearance 0, so
+    (`navopt.geometry.optimum.against_optimum`). A path that touches an obstacle (d_min 0) keeps
+    clearance 0, so
     its ratio at equal clearance is its ratio to the clearance-0 optimum."""
     ratio = result.get("length_ratio_same_clearance")
     if ratio is None and result["metrics"].get("d_min") == 0.0:

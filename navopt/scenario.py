@@ -8,10 +8,10 @@ print it on one line and exit with status 2.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 import numpy as np
 import shapely
@@ -27,9 +27,10 @@ from pydantic import (
 )
 from shapely.geometry import LinearRing, Point, Polygon
 
+from navopt import models
+from navopt.geometry.spatial import EdgeGrid, build_grid, cell_size
+from navopt.geometry.workspace import Edges, pack_edges
 from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
-from navopt.spatial import EdgeGrid, build_grid, cell_size
-from navopt.workspace import Edges, pack_edges
 
 # Default weights of eq. 12: w1·f1 + w2·f2 + w3·f3 + w4·f4 (the paper does not publish its own).
 DEFAULT_WEIGHTS: dict[str, float] = {
@@ -40,7 +41,6 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 }
 DEFAULT_TOLERANCE = 0.5
 DEFAULT_MAX_STEPS = 200
-MODELS = ("paper", "guided")  # the field the robot follows: eqs. 1-8, or navopt.guide
 
 
 class ScenarioError(ValueError):
@@ -86,7 +86,7 @@ class _ScenarioFile(BaseModel):
     weights: dict[str, Annotated[Finite, Field(ge=0)]] = Field(default_factory=dict)
     param_bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
-    model: Literal[MODELS] = "paper"
+    model: Annotated[str, Strict()] = models.DEFAULT  # a name of navopt.models
 
     @field_validator("bounds")
     @classmethod
@@ -94,6 +94,13 @@ class _ScenarioFile(BaseModel):
         if not (b[0] < b[2] and b[1] < b[3]):
             raise ValueError("must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax")
         return b
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, name):
+        if name not in models.names():
+            raise ValueError(f"unknown model {name!r} (known: {', '.join(models.names())})")
+        return name
 
     @field_validator("weights")
     @classmethod
@@ -191,8 +198,8 @@ class Scenario:
         default_factory=lambda: dict(DEFAULT_PARAM_BOUNDS)
     )
     description: str = ""
-    escape: bool = False  # the navigator's local-minimum escape (navopt.navigator)
-    model: str = "paper"  # one of MODELS
+    escape: bool = False  # the navigator's local-minimum escape (navopt.evaluation.navigator)
+    model: str = models.DEFAULT  # the field the robot follows: a name of navopt.models
     source: str = "<dict>"
 
     @classmethod
@@ -257,7 +264,7 @@ class Scenario:
             "param_bounds": {k: list(v) for k, v in self.param_bounds.items()},
             "escape": self.escape,
         }
-        if self.model != "paper":
+        if self.model != models.DEFAULT:
             data["model"] = self.model
         return data
 
@@ -268,17 +275,28 @@ class Scenario:
 
     @cached_property
     def edge_grid(self) -> EdgeGrid:
-        """The edges' spatial index (navopt.spatial), cells sized from the D2 range searched."""
+        """The edges' spatial index (navopt.geometry.spatial), cells sized from the D2 range
+        searched."""
         return build_grid(self.edges, cell_size(self.edges, self.param_bounds["d2"]))
 
-    @cached_property
-    def guide(self):
-        """The guided model's guide (navopt.guide.Guide), built on first use. Held here so that
-        a navigation does not serialise the obstacles to find it again (guide_of's cache key);
-        copies of the same geometry still share one guide through that cache."""
-        from navopt.guide import guide_of  # fast marching and its imports, only when guided
+    @property
+    def field_model(self) -> models.FieldModel:
+        """The field model named by `model` (navopt.models)."""
+        return models.get(self.model)
 
-        return guide_of(self)
+    @cached_property
+    def precomputed(self):
+        """What the model computes once per scenario (the guided model's guide), on first use.
+        Held here so that a navigation does not look it up again; a model may cache it per
+        geometry too, so that copies of one map share it."""
+        return self.field_model.prepare(self)
+
+    def with_model(self, name: str) -> Scenario:
+        """This scenario with the field model `name`; raises ScenarioError for an unknown one."""
+        if name not in models.names():
+            known = ", ".join(models.names())
+            raise ScenarioError(f"{self.source}: model: unknown model {name!r} (known: {known})")
+        return replace(self, model=name)
 
     @property
     def lower(self) -> np.ndarray:

@@ -35,9 +35,9 @@ from navopt.algorithms.termination import (
     StallTermination,
     optimum,
 )
-from navopt.optimum import compare
+from navopt.evaluation.judge import judge
+from navopt.evaluation.problem import Evaluation, NavigationProblem, evaluate
 from navopt.params import FieldParams
-from navopt.problem import Evaluation, NavigationProblem, evaluate
 from navopt.registry import load_plugin
 from navopt.scenario import XY, Finite, Scenario, describe_validation_error
 from navopt.version import __version__
@@ -75,10 +75,12 @@ class SolveResult(RunRecord):
     metrics: dict[str, float]
     reached: bool
     collision: bool
-    stuck: bool  # the navigator detected a local minimum on the way (navopt.navigator)
+    stuck: bool  # the navigator detected a local minimum on the way (navopt.evaluation.navigator)
     path: np.ndarray
     history: list[dict[str, float]] = field(default_factory=list)
-    reference: dict[str, Any] = field(default_factory=dict)  # navopt.optimum.compare
+    reference: dict[str, Any] = field(
+        default_factory=dict
+    )  # navopt.geometry.optimum.against_optimum
     version: str = __version__
 
     def to_dict(self) -> dict[str, Any]:
@@ -313,19 +315,18 @@ def solve(
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)
     best = int(np.argmin(usable if np.isfinite(usable).any() else chosen.fitness))
     params = FieldParams.from_array(X[best])
-    path, metrics = chosen.path(best), chosen.metrics_of(best)
+    path = chosen.path(best)
+    verdict = judge(run.scenario, path.points, metrics=chosen.metrics_of(best))
     return SolveResult(
         **run.record(),
         params=params,
         fitness=float(chosen.fitness[best]),
         objectives=chosen.objectives_of(best),
-        metrics=metrics,
-        reached=path.reached,
-        collision=path.collision,
+        metrics=verdict.metrics,
+        reached=verdict.reached,
+        collision=verdict.collision,
         stuck=path.stuck,
         path=path.points,
         history=run.history,
-        reference=compare(
-            run.scenario, path.points, metrics["d_min"], arrived=path.reached and not path.collision
-        ),
+        reference=verdict.reference,
     )

@@ -1,9 +1,11 @@
 """The brute-force metrics kernels that scanned every obstacle for every path point, kept only
-as the reference the indexed kernels (navopt.metrics) must equal to the bit. The edge part is
+as the reference the indexed kernels (navopt.evaluation.metrics) must equal to the bit. The edge
+part is
 verbatim from before the index (workspace.polyline_clearance, metrics._mean_clearance); the
 guided model's walls are added the same way the indexed kernels add them.
 
-`dense_shortest_path` is navopt.optimum's visibility graph as it was before the lazy A*: every
+`dense_shortest_path` is navopt.geometry.optimum's visibility graph as it was before the lazy A*:
+every
 outline vertex, dense N × N tangent tests, one `shapely.covers` per tangent pair, and Dijkstra
 on the whole graph; the reference the lazy search must equal."""
 
@@ -17,10 +19,9 @@ import shapely
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
-from navopt.metrics import wall_dist_sq
-from navopt.optimum import _TANGENT_TOL, INFLATION, QUAD_SEGS
-from navopt.vectorfield import edge_integral
-from navopt.workspace import (
+from navopt.evaluation.metrics import wall_dist_sq
+from navopt.geometry.optimum import _TANGENT_TOL, INFLATION, QUAD_SEGS
+from navopt.geometry.workspace import (
     AX,
     AY,
     LEN,
@@ -31,6 +32,7 @@ from navopt.workspace import (
     point_segment_dist_sq,
     segments_touch,
 )
+from navopt.models.base import edge_integral
 
 
 @numba.njit(cache=True)
@@ -107,7 +109,7 @@ def mean_clearance(pts, n, seg, bounds, walls):
 
 @numba.njit(cache=True, error_model="numpy")
 def guided_repulsion(x, y, repulse, d1, d2, seg, walls):
-    """navopt.guide.guided_repulsion_at as first written: a loop over every edge."""
+    """navopt.models.guided.guided_repulsion_at as first written: a loop over every edge."""
     ex = 0.0
     ey = 0.0
     d1sq = d1 * d1
@@ -138,7 +140,7 @@ def dense_shortest_path(scenario, clearance: float = 0.0):
 def dense_graph(scenario, clearance: float = 0.0):
     """(points, graph): start, goal and every outline vertex of the (buffered) obstacles, and
     the sparse graph of the tangent segments between them that lie in the free region, built
-    from dense N × N arrays (navopt.optimum before its A*, as the oracle)."""
+    from dense N × N arrays (navopt.geometry.optimum before its A*, as the oracle)."""
     xmin, ymin, xmax, ymax = scenario.bounds
     c = clearance
     room = shapely.box(xmin + c, ymin + c, xmax - c, ymax - c)

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from navopt import Scenario
-from navopt.navigator import navigate_batch
-from navopt.problem import evaluate
+from navopt.evaluation.navigator import navigate_batch
+from navopt.evaluation.problem import evaluate
 from navopt.solver import solve
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

@@ -13,11 +13,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_the_modules_import_as_modules_with_their_functions():
+    import navopt.evaluation.navigator as m
     import navopt.solver as solver
-    import navopt.vectorfield as m
 
     assert inspect.ismodule(m) and inspect.ismodule(solver)
-    assert callable(m.field_at) and callable(m.edge_integral) and m.field is navopt.field
+    assert callable(m.navigate) and m.field is navopt.field
     assert solver.solve is navopt.solve and callable(solver.read_result)
     assert callable(solver.optimise) and solver.SolveResult is navopt.SolveResult
 
@@ -31,8 +31,8 @@ def test_every_module_docs_api_lists_imports_as_a_module():
     """`import navopt.X as m` binds the attribute navopt.X: a function of that name would
     shadow the module (as navopt.field and navopt.solve once did)."""
     table = (REPO / "docs" / "api.md").read_text(encoding="utf-8")
-    names = re.findall(r"^\| `navopt\.(\w+)` \|", table, flags=re.MULTILINE)
-    assert {"vectorfield", "solver", "navigator", "options"} <= set(names)
+    names = re.findall(r"^\| `navopt\.([\w.]+)` \|", table, flags=re.MULTILINE)
+    assert {"models.paper", "solver", "evaluation.navigator", "options"} <= set(names)
     for name in names:
         scope: dict = {}
         exec(f"import navopt.{name} as m", scope)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import navopt
-from navopt.navigator import STUCK_PROGRESS, STUCK_WINDOW
+from navopt.models.base import STUCK_PROGRESS, STUCK_WINDOW
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

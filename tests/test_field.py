@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 import navopt
-from navopt.vectorfield import edge_integral
+from navopt.models.base import edge_integral
 
 TOL = 1e-9
 

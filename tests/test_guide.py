@@ -1,4 +1,5 @@
-"""The guided model (navopt.guide): a guide with no local minimum, the solves it makes possible,
+"""The guided model (navopt.models.guided): a guide with no local minimum, the solves it makes
+possible,
 the fitness of unfinished paths, and the paper model's results unchanged to the bit."""
 
 from __future__ import annotations
@@ -14,9 +15,15 @@ from conftest import SCENARIO_DIR, build, params
 from paper_golden import GOLDEN, records
 
 from navopt import FieldParams, Scenario
-from navopt.guide import (
+from navopt.evaluation.navigator import navigate, navigate_batch
+from navopt.evaluation.problem import evaluate
+from navopt.geometry.optimum import shortest_path
+from navopt.geometry.spatial import build_grid
+from navopt.geometry.workspace import Edges
+from navopt.models.guided import (
     BLOCKED,
     CONE,
+    DEAD_BAND,
     GUIDE_CELLS,
     MARGIN_LEVELS,
     MARGIN_PER_D2,
@@ -27,13 +34,8 @@ from navopt.guide import (
     sample,
     within_cone,
 )
-from navopt.navigator import DEAD_BAND, navigate, navigate_batch
-from navopt.optimum import shortest_path
-from navopt.problem import evaluate
+from navopt.models.paper import repulsion_at
 from navopt.solver import solve
-from navopt.spatial import build_grid
-from navopt.vectorfield import repulsion_at
-from navopt.workspace import Edges
 
 GUIDED = ("trap_u_guided", "trap_wall_guided", "maze")
 
@@ -62,7 +64,7 @@ def test_the_guide_alone_reaches_the_goal_from_every_free_point(name, level):
     entering an obstacle, and T falls."""
     scenario = _guided(name)
     guide = guide_of(scenario)
-    times, _, _, x0, y0, hx, hy, _ = guide.kernel_args()
+    times, (x0, y0), (hx, hy) = guide.times, guide.origin, guide.spacing
     time = times[level]
     blocked = shapely.union_all(scenario.obstacles)
     xmin, ymin, xmax, ymax = scenario.bounds
@@ -275,11 +277,13 @@ def test_a_wall_thinner_than_a_guide_cell_still_blocks_the_guide():
     thin = build([wall], start=(10, 10), goal=(10, 30), bounds=(0, 0, 40, 40), model="guided")
     geodesic = shortest_path(thin).length
     assert geodesic > 55
-    assert thin.guide.remaining([thin.start])[0] == pytest.approx(geodesic, rel=0.02)
-    for time in thin.guide.times:
+    assert thin.precomputed.remaining([thin.start])[0] == pytest.approx(geodesic, rel=0.02)
+    for time in thin.precomputed.times:
         x, y = thin.start
         for _ in range(400):  # follow the guide alone: it must go round, not through
-            ux, uy = guide_direction(x, y, time, *thin.guide.origin, *thin.guide.spacing)
+            ux, uy = guide_direction(
+                x, y, time, *thin.precomputed.origin, *thin.precomputed.spacing
+            )
             x, y = x + 0.25 * ux, y + 0.25 * uy
             assert not (x <= 38 and 19.9 <= y <= 20.1), f"through the wall at {x, y}"
 

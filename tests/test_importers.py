@@ -21,14 +21,14 @@ from shapely.geometry import Point, Polygon, box
 from typer.testing import CliRunner
 
 from navopt.cli import app
+from navopt.evaluation.metrics import measure, weighted_fitness
+from navopt.evaluation.navigator import Path as NavPath
+from navopt.geometry.optimum import shortest_path
+from navopt.geometry.workspace import point_in_obstacle
 from navopt.importers import MapError, import_map
 from navopt.importers.fitting import RASTER
 from navopt.importers.fitting import measure as measure_map
-from navopt.metrics import measure, weighted_fitness
-from navopt.navigator import Path as NavPath
-from navopt.optimum import shortest_path
 from navopt.scenario import Scenario, ScenarioError
-from navopt.workspace import point_in_obstacle
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPS = Path(__file__).resolve().parent / "data" / "maps"

@@ -8,14 +8,14 @@ import sys
 from pathlib import Path
 
 import navopt
-from navopt import navigator, vectorfield
 from navopt.kernel_cache import cache_folder
+from navopt.models import guided, paper
 
 PACKAGE = Path(navopt.__file__).resolve().parent
 
 
 def test_compiled_kernels_are_cached_outside_the_package():
-    for kernel in (vectorfield.field_at, navigator._navigate_many):
+    for kernel in (paper.field_at, paper.navigate_many, guided.navigate_many):
         where = Path(kernel._cache._cache_path).resolve()
         assert PACKAGE not in where.parents
         assert Path(os.environ["NUMBA_CACHE_DIR"]).resolve() in where.parents

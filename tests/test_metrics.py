@@ -12,15 +12,13 @@ from conftest import CLUTTER_OBSTACLES, build
 from shapely.geometry import LineString, Point, Polygon, box
 
 import navopt
-from navopt.metrics import (
-    D_MIN_FLOOR,
+from navopt.evaluation.metrics import (
     clearance_inputs,
-    fitness_terms,
     polyline_clearance,
-    step_index,
     weighted_fitness,
 )
-from navopt.navigator import Path
+from navopt.evaluation.navigator import Path
+from navopt.models.base import D_MIN_FLOOR, paper_terms, step_index
 
 POLYS = [Polygon(ring) for ring in CLUTTER_OBSTACLES]
 UNION = shapely.union_all(POLYS)
@@ -244,7 +242,7 @@ def test_step_index_every_branch():
 
 
 def test_fitness_terms_hand_worked():
-    terms = fitness_terms(
+    terms = paper_terms(
         steps=[40, 40, 40, 40, 40],
         reached=[True, True, False, True, True],
         collision=[False, True, False, True, False],

@@ -21,7 +21,7 @@ from pymoo.problems import get_problem
 from navopt import Scenario
 from navopt.algorithms import nsga2 as array_nsga2
 from navopt.algorithms.nsga2 import ArrayNSGA2
-from navopt.problem import NavigationProblem
+from navopt.evaluation.problem import NavigationProblem
 from navopt.registry import load_plugin
 
 

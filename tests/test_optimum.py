@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 
 import navopt
 from navopt import Scenario, ScenarioError
-from navopt.optimum import (
+from navopt.geometry.optimum import (
     INFLATION,
     QUAD_SEGS,
     NoPathError,
-    compare,
+    against_optimum,
     optimal_length,
     shortest_path,
 )
@@ -157,7 +157,7 @@ def test_compare_measures_a_path_against_both_references():
     s = scenario([SQUARE])
     path = np.array([[5, 5], [5, 30], [35, 35]], dtype=float)
     length = 25 + math.hypot(30, 5)
-    out = compare(s, path, d_min=3.0, arrived=True)
+    out = against_optimum(s, path, d_min=3.0, arrived=True)
     assert out["optimal_length"] == pytest.approx(around_square(0), abs=1e-12)
     assert out["goal_gap"] == 0.0 and out["goal_gap_same_clearance"] == 0.0
     assert out["length_ratio"] == pytest.approx(length / around_square(0), rel=1e-12)
@@ -168,14 +168,14 @@ def test_compare_measures_a_path_against_both_references():
     assert out["length_ratio_same_clearance"] == pytest.approx(length / same.length, rel=1e-12)
     assert out["optimal_path_same_clearance"] == same.points.tolist()
     # The path and the goal are 5 from the walls: a larger clearance is capped there...
-    assert compare(s, path, d_min=7.0, arrived=True)["reference_clearance"] == pytest.approx(
-        5.0 / INFLATION, rel=1e-8
-    )
+    assert against_optimum(s, path, d_min=7.0, arrived=True)[
+        "reference_clearance"
+    ] == pytest.approx(5.0 / INFLATION, rel=1e-8)
     # ...and so it is when the path itself passes nearer a wall than its ends do.
     hugging = np.array([[5, 5], [2, 20], [5, 30], [35, 35]], dtype=float)
-    assert compare(s, hugging, d_min=3.0, arrived=True)["reference_clearance"] == pytest.approx(
-        2.0 / INFLATION, rel=1e-8
-    )
+    assert against_optimum(s, hugging, d_min=3.0, arrived=True)[
+        "reference_clearance"
+    ] == pytest.approx(2.0 / INFLATION, rel=1e-8)
 
 
 def test_the_clearance_is_waived_within_the_arrival_radius_of_the_goal():
@@ -228,7 +228,7 @@ def test_a_goal_near_an_obstacle_is_compared_at_the_paths_own_clearance():
     path = np.array([[5, 5], [5, 12], [27.5, 12], [27.5, 20], [26.2, 20]], dtype=float)
     d_min = shapely.distance(shapely.LineString(path), s.obstacles[0])
     assert d_min == pytest.approx(1.2)
-    out = compare(s, path, d_min=d_min, arrived=True)
+    out = against_optimum(s, path, d_min=d_min, arrived=True)
     assert out["reference_clearance"] == pytest.approx(1.2 / INFLATION, rel=1e-8)
     assert out["reference_clearance"] < 1.2 / INFLATION
     same = shortest_path(s, out["reference_clearance"], arrival=1.0)
@@ -240,7 +240,7 @@ def test_a_goal_near_an_obstacle_is_compared_at_the_paths_own_clearance():
 def test_a_path_that_stops_within_tol_counts_its_remaining_gap():
     s = scenario([SQUARE])
     short = np.array([[5, 5], [5, 30], [34.7, 34.6]], dtype=float)
-    out = compare(s, short, d_min=3.0, arrived=True)
+    out = against_optimum(s, short, d_min=3.0, arrived=True)
     gap = math.hypot(0.3, 0.4)
     assert out["goal_gap"] == pytest.approx(gap, rel=1e-12)
     assert out["goal_gap_same_clearance"] == pytest.approx(gap, rel=1e-12)
@@ -252,7 +252,7 @@ def test_a_path_that_stops_within_tol_counts_its_remaining_gap():
     end = optimum[-1] + 0.5 * back / np.linalg.norm(back)
     stopped = np.vstack([optimum[:-1], end])
     d_min = shapely.distance(shapely.LineString(stopped), s.obstacles[0])
-    out = compare(s, stopped, d_min=d_min, arrived=True)
+    out = against_optimum(s, stopped, d_min=d_min, arrived=True)
     assert out["length_ratio"] >= 1 and out["length_ratio_same_clearance"] >= 1
     assert out["length_ratio_same_clearance"] == pytest.approx(1, abs=1e-3)
 
@@ -260,17 +260,17 @@ def test_a_path_that_stops_within_tol_counts_its_remaining_gap():
 def test_compare_leaves_out_what_does_not_apply():
     s = scenario([SQUARE])
     path = np.array([[5, 5], [35, 35]], dtype=float)
-    colliding = compare(s, path, d_min=0.0, arrived=False)
+    colliding = against_optimum(s, path, d_min=0.0, arrived=False)
     assert colliding["optimal_length"] == pytest.approx(around_square(0))
     assert colliding["length_ratio"] is None and colliding["goal_gap"] is None
     assert colliding["reference_clearance"] is None
     assert colliding["optimal_length_same_clearance"] is None
     # A path that stops far from the goal without colliding: references, but no ratio.
-    failed = compare(s, np.array([[5, 5], [5, 30]], dtype=float), d_min=5.0, arrived=False)
+    failed = against_optimum(s, np.array([[5, 5], [5, 30]], dtype=float), d_min=5.0, arrived=False)
     assert failed["optimal_length"] and failed["optimal_length_same_clearance"]
     assert failed["length_ratio"] is None and failed["length_ratio_same_clearance"] is None
     gap = [[[19, 0], [21, 0], [21, 20], [19, 20]], [[19, 21], [21, 21], [21, 40], [19, 40]]]
-    closed = compare(
+    closed = against_optimum(
         scenario(gap, start=(5, 20.5), goal=(35, 20.5)),
         np.array([[5, 20.5], [35, 20.5]]),
         d_min=0.6 * INFLATION,
@@ -279,7 +279,7 @@ def test_compare_leaves_out_what_does_not_apply():
     assert closed["optimal_length"] == pytest.approx(30) and closed["length_ratio"] == 1.0
     assert closed["optimal_length_same_clearance"] is None
     assert closed["length_ratio_same_clearance"] is None
-    walled_off = compare(scenario(ENCLOSED, start=(20, 20)), path, d_min=1.0, arrived=True)
+    walled_off = against_optimum(scenario(ENCLOSED, start=(20, 20)), path, d_min=1.0, arrived=True)
     assert set(walled_off.values()) == {None}
 
 
@@ -475,7 +475,7 @@ def test_a_path_that_reaches_within_tol_is_never_shorter_than_the_optimum(s, c0,
     obstacles = shapely.union_all(s.obstacles)
     d_min = shapely.distance(shapely.LineString(path), obstacles) if s.obstacles else math.inf
     assume(d_min > 0)
-    out = compare(s, path, d_min=min(d_min, 1e9), arrived=True)
+    out = against_optimum(s, path, d_min=min(d_min, 1e9), arrived=True)
     assert out["length_ratio"] is not None and out["length_ratio"] >= 1 - 1e-12
     if out["length_ratio_same_clearance"] is not None:
         assert out["length_ratio_same_clearance"] >= 1 - 1e-12
@@ -580,5 +580,5 @@ def test_an_optimum_that_stops_on_arrival_is_compared_at_ratio_one(gx, gy, tol, 
     cut = np.vstack([optimum[:k], a + hi * (b - a)])
     line = shapely.LineString(cut)
     d_min = min(line.distance(s.obstacles[0]), line.distance(shapely.box(0, 0, 40, 40).exterior))
-    ratio = compare(s, cut, d_min, arrived=True)["length_ratio_same_clearance"]
+    ratio = against_optimum(s, cut, d_min, arrived=True)["length_ratio_same_clearance"]
     assert ratio is not None and 1 - 1e-12 <= ratio < 1.01  # 1e-12: rounding of the sums

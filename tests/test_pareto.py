@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import navopt
-from navopt.metrics import D_MIN_FLOOR
+from navopt.evaluation.problem import OBJECTIVE_NAMES
+from navopt.models.base import D_MIN_FLOOR
 from navopt.pareto import (
     front_from_json,
     front_to_json,
@@ -23,7 +24,6 @@ from navopt.pareto import (
     reference_point,
     run_pareto,
 )
-from navopt.problem import OBJECTIVE_NAMES
 from navopt.registry import PluginError
 
 ENV2 = Path(__file__).resolve().parents[1] / "scenarios" / "env2.json"

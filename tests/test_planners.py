@@ -1,7 +1,8 @@
 """Planner plugins (navopt.planners): OMPL's paths under navopt's exact check, reproducible
 budgets, broken planner plugins, and `navopt plan`.
 
-Paths are checked twice, by navopt (navopt.metrics.measure, the kernel the planners' checks
+Paths are checked twice, by navopt (navopt.evaluation.metrics.measure, the kernel the planners'
+checks
 use) and independently by shapely (distance to the union of the obstacles, containment in the
 bounds), so a planner that slipped OMPL's own discretised check back in would fail here.
 """
@@ -21,8 +22,8 @@ from test_registry import registry  # noqa: F401 - the fake-package fixture
 from typer.testing import CliRunner
 
 from navopt.cli import app
-from navopt.metrics import measure
-from navopt.navigator import Path
+from navopt.evaluation.metrics import measure
+from navopt.evaluation.navigator import Path
 from navopt.planners import Budget, PlannerError, plan
 from navopt.registry import PLANNERS, PluginError, find_plugins, survey
 from navopt.scenario import Scenario

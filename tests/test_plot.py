@@ -26,7 +26,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 import navopt  # noqa: E402
 from navopt import FieldParams, plot  # noqa: E402
-from navopt.problem import evaluate  # noqa: E402
+from navopt.evaluation.problem import evaluate  # noqa: E402
 
 # Parameters near an HGSA optimum for env3 (a clean path) and poor ones (it runs into the L).
 GOOD = FieldParams(q_goal=8.23, k1=8.3, q_obstacle=7.3, k2=2.19, d1=0.633, d2=1.354, step=0.4534)

@@ -12,7 +12,8 @@ from pymoo.optimize import minimize
 
 import navopt
 from navopt import PARAM_NAMES, NavigationProblem, evaluate
-from navopt.metrics import fitness_terms, weighted_fitness
+from navopt.evaluation.metrics import weighted_fitness
+from navopt.models.base import paper_terms
 
 
 def sample(scenario, n, seed):
@@ -48,7 +49,7 @@ def test_evaluate_agrees_with_navigate_and_measure(env2):
         p = navopt.FieldParams.from_array(row)
         path = navopt.navigate(env2, p)
         m = navopt.measure(env2, path)
-        terms = fitness_terms(
+        terms = paper_terms(
             path.steps,
             path.reached,
             path.collision,

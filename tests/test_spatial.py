@@ -1,4 +1,5 @@
-"""The spatial index (navopt.spatial) against brute-force scans, and the indexed metrics against
+"""The spatial index (navopt.geometry.spatial) against brute-force scans, and the indexed metrics
+against
 the brute-force kernels they replaced (tests/brute_force.py), to the bit."""
 
 from __future__ import annotations
@@ -16,17 +17,17 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, box
 
 from navopt import Scenario
-from navopt.guide import guided_repulsion_at
-from navopt.metrics import clearance_inputs, measure, polyline_clearance
-from navopt.navigator import Path
-from navopt.spatial import (
+from navopt.evaluation.metrics import clearance_inputs, measure, polyline_clearance
+from navopt.evaluation.navigator import Path
+from navopt.geometry.spatial import (
     build_grid,
     edges_in_box,
     edges_within,
     inside_any_obstacle,
     nearest_edge_dist_sq,
 )
-from navopt.workspace import Edges, pack_edges, point_edge_dist_sq, point_in_obstacle
+from navopt.geometry.workspace import Edges, pack_edges, point_edge_dist_sq, point_in_obstacle
+from navopt.models.guided import guided_repulsion_at
 
 
 def segment_edges(coords) -> Edges:

@@ -23,10 +23,11 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from navopt import models
+from navopt.geometry.optimum import NoPathError
 from navopt.importers import geo, movingai, ros, svg
 from navopt.importers.base import MapError, MapShapes, clean_polygons
 from navopt.importers.fitting import measure
-from navopt.optimum import NoPathError
 from navopt.scenario import DEFAULT_WEIGHTS, Scenario, ScenarioError
 
 __all__ = ["READERS", "MapError", "import_map"]
@@ -78,7 +79,7 @@ def import_map(
             start=tuple(map(float, start)),
             goal=tuple(map(float, goal)),
             obstacles=tuple(obstacles),
-            model="guided",
+            model=models.FOR_MAPS,
         ).to_dict(),
     )
     try:

@@ -11,7 +11,7 @@ distance transform, walls included), then
   narrowest passage the best route must take, to about a pixel;
 - the shortest route: the geodesic distance from the goal at the start, by fast marching
   (scikit-fmm), to a few pixels; where a passage is too narrow for the raster,
-  navopt.optimum's exact shortest path instead.
+  navopt.geometry.optimum's exact shortest path instead.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label
 
-from navopt.optimum import NoPathError, free_part, optimal_length
+from navopt.geometry.optimum import NoPathError, free_part, optimal_length
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds

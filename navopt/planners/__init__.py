@@ -3,7 +3,8 @@
 A planner plugin is an entry point in the group `navopt.planners` (navopt.registry finds, loads
 and lists it like an algorithm). Its factory, called with keyword options, returns an object
 with `plan(scenario, *, seed, clearance, budget, simplify) -> Planned`. navopt times that call,
-then measures the path itself — navopt.metrics and navopt.optimum, exactly as for a field path
+then measures the path itself — navopt.evaluation.metrics and navopt.geometry.optimum, exactly as
+for a field path
 — so a planner's own claims never reach a result: `reached` and `collision` are recomputed.
 
 The default budget is reproducible: a number of planner iterations, never the clock, so the
@@ -28,9 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from navopt.metrics import measure
-from navopt.navigator import Path
-from navopt.optimum import compare
+from navopt.evaluation.judge import judge
 from navopt.registry import PLANNERS, PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.version import __version__
@@ -110,7 +109,7 @@ class PlanResult:
     iterations: int | None
     status: str
     time_s: float
-    reference: dict[str, Any]  # navopt.optimum.compare
+    reference: dict[str, Any]  # navopt.geometry.optimum.against_optimum
     scenario_spec: dict[str, Any]
     version: str = __version__
 
@@ -142,16 +141,6 @@ class PlanResult:
         }
 
 
-def judge(scenario: Scenario, points: np.ndarray) -> tuple[dict, bool, bool, dict]:
-    """navopt's own verdict on any polyline from the start: (metrics, reached the goal's Tol
-    disc, collided, `navopt.optimum.compare`'s reference), whoever drew it."""
-    metrics = measure(scenario, Path(points, reached=False, collision=False, steps=len(points) - 1))
-    collision = bool(metrics["collisions"] > 0)
-    reached = bool(math.dist(points[-1], scenario.goal) < scenario.tolerance)
-    reference = compare(scenario, points, metrics["d_min"], arrived=reached and not collision)
-    return metrics, reached, collision, reference
-
-
 def plan(
     scenario: Scenario | str | FilePath,
     name: str,
@@ -180,7 +169,7 @@ def plan(
     )
     elapsed = time.perf_counter() - started
     points = np.asarray(planned.points, dtype=float).reshape(-1, 2)
-    metrics, reached, collision, reference = judge(scenario, points)
+    verdict = judge(scenario, points)
     return PlanResult(
         scenario=scenario.name,
         planner=name,
@@ -190,12 +179,12 @@ def plan(
         clearance=clearance,
         simplified=simplify,
         path=points,
-        reached=reached,
-        collision=collision,
-        metrics=metrics,
+        reached=verdict.reached,
+        collision=verdict.collision,
+        metrics=verdict.metrics,
         iterations=planned.iterations,
         status=planned.status,
         time_s=elapsed,
-        reference=reference,
+        reference=verdict.reference,
         scenario_spec=scenario.to_dict(),
     )

@@ -6,7 +6,7 @@ plans, so navopt works without it; a missing package is a PlannerError.
 Collision checks: OMPL's discretised motion checking is replaced. A state is valid, and a
 motion between two states is valid, when the closed segment between them (one point for a
 state) stays in the bounds and keeps at least the clearance from every obstacle — at clearance
-0, touches no obstacle — computed by navopt.metrics.polyline_clearance, the kernel that
+0, touches no obstacle — computed by navopt.evaluation.metrics.polyline_clearance, the kernel that
 measures every navopt path (in the guided model the workspace walls count as obstacles there).
 
 Reproducibility: OMPL seeds every generator it creates from one seed sequence, so it is
@@ -35,7 +35,7 @@ import numpy as np
 from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
-from navopt.metrics import clearance_inputs, polyline_clearance
+from navopt.evaluation.metrics import clearance_inputs, polyline_clearance
 from navopt.planners import Budget, Planned, PlannerError
 from navopt.registry import plugin
 from navopt.scenario import Scenario

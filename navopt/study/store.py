@@ -16,9 +16,9 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from navopt.metrics import METRIC_NAMES
+from navopt.evaluation.metrics import METRIC_NAMES
+from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.params import PARAM_NAMES
-from navopt.problem import OBJECTIVE_NAMES
 from navopt.scenario import Scenario
 from navopt.study.definition import (
     RunKey,

@@ -12,7 +12,7 @@ from typing import Any
 
 import numba
 
-from navopt.problem import evaluate
+from navopt.evaluation.problem import evaluate
 from navopt.registry import ShadowedPluginWarning
 from navopt.scenario import Scenario
 from navopt.solver import solve

@@ -1,10 +1,8 @@
 """The navigation task as a pymoo `Problem`: rows of X are the seven field parameters.
 
-- Single-objective (default): F = the paper's weighted fitness (eq. 12); failures are already
-  penalised inside f1 by eq. 11, so there are no constraints. In the guided model an unfinished
-  path's f1 also counts its remaining geodesic distance to the goal (navopt.guide), so among
-  failures the one that got further is better and a population of failures can improve, and
-  f4 credits D1 only as far as the path keeps it (navopt.metrics.fitness_terms).
+- Single-objective (default): F = the weighted fitness of eq. 12 over the scenario's model's
+  fitness terms (`FieldModel.fitness_terms`: the paper's, or the guided model's reading of
+  them); failures are already penalised inside f1 by eq. 11, so there are no constraints.
 - Multi-objective (`multi_objective=True`): F = (length f1, smoothness f2, safety f3); reaching
   the goal and being collision-free are constraints G ≤ 0:
   G1 = distance left to the goal − Tol (< 0 iff reached), G2 = number of colliding segments.
@@ -17,14 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from pymoo.core.problem import Problem
 
-from navopt.metrics import (
-    METRIC_NAMES,
-    fitness_terms,
-    measure_batch,
-    metrics_row,
-    weighted_fitness,
-)
-from navopt.navigator import Path, PathBatch, navigate_batch
+from navopt.evaluation.metrics import METRIC_NAMES, measure_batch, metrics_row, weighted_fitness
+from navopt.evaluation.navigator import Path, PathBatch, navigate_batch
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
 
@@ -64,19 +56,8 @@ def evaluate(scenario: Scenario, X) -> Evaluation:
     X = np.atleast_2d(np.asarray(X, dtype=np.float64))
     paths = navigate_batch(scenario, X)
     metrics = measure_batch(scenario, paths)
-    collision = metrics["collisions"] > 0
+    terms = scenario.field_model.fitness_terms(scenario, X, paths, metrics)
     last = paths.points[np.arange(len(X)), paths.steps]
-    terms = fitness_terms(
-        paths.steps,
-        paths.reached,
-        collision,
-        metrics["rd_back"],
-        metrics["d_min"],
-        X[:, PARAM_NAMES.index("step")],
-        X[:, PARAM_NAMES.index("d1")],
-        scenario.max_steps,
-        remaining=scenario.guide.remaining(last) if scenario.model == "guided" else None,
-    )
     goal_gap = np.hypot(*(last - np.asarray(scenario.goal)).T) - scenario.tolerance
     return Evaluation(
         paths=paths,

@@ -1,5 +1,5 @@
-"""How good is a path: collision, length, smoothness and clearance figures, and the paper's
-fitness (section 4.2, eqs. 11–12).
+"""How good is a path: collision, length, smoothness and clearance figures, and eq. 12's weighted
+sum of a model's fitness terms (navopt.models.base.FieldModel.fitness_terms).
 
 Turning angle θ_k at interior point k is the signed angle from step k−1→k to step k→k+1.
 - rd_back (the paper's f2): interior points with |θ_k| > π/6, or whose turn has the opposite
@@ -8,11 +8,11 @@ Turning angle θ_k at interior point k is the signed angle from step k−1→k t
 - angle_over_length (Bench-MR's AOL): Σ|θ_k| / path length.
 - d_min: least distance from the path (its segments, not just its points) to any obstacle;
   0 on a collision. mean_clearance: mean over path points of the distance to the nearest
-  obstacle edge (exact for collision-free paths). In the guided model the workspace walls count
-  as obstacles for both.
+  obstacle edge (exact for collision-free paths). For a model whose walls repel
+  (`FieldModel.walls_count`, the guided one) the workspace walls count as obstacles for both.
 
 The kernels read only the edges near each path point, through the scenario's spatial index
-(navopt.spatial), so their cost does not grow with the whole map.
+(navopt.geometry.spatial), so their cost does not grow with the whole map.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ import math
 import numba
 import numpy as np
 
-from navopt.spatial import (
+from navopt.geometry.spatial import (
     edges_in_box,
     edges_in_box_cached,
     inside_any_obstacle,
     nearest_edge_dist_sq,
     padded,
 )
-from navopt.workspace import (
+from navopt.geometry.workspace import (
     AX,
     AY,
     LEN,
@@ -41,7 +41,6 @@ from navopt.workspace import (
 )
 
 TURN_EPS = 1e-6  # rad; a smaller turn counts as straight (float noise is ~1e-14 rad here)
-D_MIN_FLOOR = 0.01  # f3 = 1/max(d_min, D_MIN_FLOOR): finite (at most 100) on a collision
 
 METRIC_NAMES = (
     "length",
@@ -153,8 +152,9 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
     (`point_clearances`) bound every point of a segment of length L by (c1 + c2 − L) / 2 from
     all edges: a segment whose bound exceeds the best distance so far can neither touch nor
     come nearer and is skipped; for the others only the edges of `grid` (a
-    `navopt.spatial.EdgeGrid`) within that distance of the segment's box are read. Touching no
-    edge, a segment ends in the region it starts in, so the inside test runs only at the first
+    `navopt.geometry.spatial.EdgeGrid`) within that distance of the segment's box are read.
+    Touching no edge, a segment ends in the region it starts in, so the inside test runs only at
+    the first
     point and after a touch. Inside the bounds, the least distance of a segment to the walls is
     at one of its ends; a segment that leaves them crosses a wall (distance 0).
     """
@@ -252,14 +252,14 @@ def _measure_many(points, steps, seg, boxes, bounds, grid, walls):
 
 def clearance_inputs(scenario) -> tuple:
     """(seg, boxes, bounds, grid, walls): what `polyline_clearance` needs after the points; the
-    guided model counts the workspace walls."""
+    walls count where the scenario's model says they do."""
     e = scenario.edges
     return (
         e.segments,
         e.boxes,
         np.asarray(scenario.bounds, dtype=np.float64),
         scenario.edge_grid.arrays,
-        scenario.model == "guided",
+        scenario.field_model.walls_count,
     )
 
 
@@ -283,32 +283,6 @@ def metrics_row(values) -> dict[str, float]:
     for name in ("collisions", "rd_back", "cusps"):
         row[name] = int(row[name])
     return row
-
-
-def step_index(steps, reached, collision, max_steps):
-    """Eq. 11: s_steps if reached collision-free; max_steps + s_steps if reached with a collision;
-    2.5·max_steps (the paper's 500 for 200) if the goal was not reached."""
-    steps = np.asarray(steps, dtype=float)
-    return np.where(reached, np.where(collision, max_steps + steps, steps), 2.5 * max_steps)
-
-
-def fitness_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps, remaining=None):
-    """The four sub-functions f1..f4 of section 4.2, as an (n, 4) array.
-
-    `remaining` (the guided model's geodesic distance from each path's end to the goal) brings
-    the guided model's two departures (docs/model.md): an unfinished path's f1 grows by the
-    distance it has left, so that failures still point to the goal, and f4 credits D1 only as
-    far as the path keeps it, 1 / min(D1, d_min), since the guide may carry a path inside D1."""
-    f1 = step_index(steps, reached, collision, max_steps) * np.asarray(step, dtype=float)
-    f2 = np.asarray(rd_back, dtype=float)
-    kept = np.maximum(np.asarray(d_min, dtype=float), D_MIN_FLOOR)
-    f3 = 1.0 / kept
-    if remaining is None:
-        f4 = 1.0 / np.asarray(d1, dtype=float)
-    else:
-        f1 = f1 + np.where(reached, 0.0, remaining)
-        f4 = 1.0 / np.minimum(d1, kept)
-    return np.column_stack(np.broadcast_arrays(f1, f2, f3, f4))
 
 
 def weighted_fitness(terms, weights: dict[str, float]) -> np.ndarray:

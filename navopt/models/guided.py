@@ -1,4 +1,4 @@
-"""The guided field (`"model": "guided"`): the paper's repulsion around a guide free of traps.
+"""The guided model (`"model": "guided"`): the paper's repulsion around a guide free of traps.
 
 The guide is a travel time T to the goal, solved once per scenario by fast marching (scikit-fmm)
 on a grid over the bounds (GUIDE_CELLS nodes along the longer side; the cell is halved, up to
@@ -26,7 +26,7 @@ guide direction g points to the least T on a circle of radius LOOKAHEAD cells ar
 averaging them away, as a gradient would).
 
 The field the robot follows is E = k1·Q_G·g + R, with R the paper's repulsion (the closed-form
-edge integral, navopt.vectorfield.edge_integral) summed over every edge whose own distance lies in
+edge integral, navopt.models.paper.edge_integral) summed over every edge whose own distance lies in
 (D1, D2], the four workspace walls included; the step turns at most CONE away from g, so the
 repulsion bends the path but never cancels its progress in T. docs/model.md has the reasoning.
 """
@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -43,10 +44,25 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label, map_coordinates
 
-from navopt.optimum import free_part
-from navopt.spatial import edges_near
-from navopt.vectorfield import edge_integral
-from navopt.workspace import pack_edges, point_edge_dist_sq
+from navopt.geometry.optimum import free_part
+from navopt.geometry.spatial import edges_near
+from navopt.geometry.workspace import pack_edges, point_edge_dist_sq
+from navopt.models.base import (
+    D1,
+    D2,
+    D_MIN_FLOOR,
+    K1,
+    K2,
+    Q_GOAL,
+    Q_OBS,
+    STEP,
+    STUCK_WINDOW,
+    FieldModel,
+    edge_integral,
+    goal_offset,
+    paper_terms,
+    stalled,
+)
 
 GUIDE_CELLS = 512  # grid nodes along the longer side of the bounds
 REFINEMENTS = 2  # times the grid may be halved to join a start the exact free region joins
@@ -56,6 +72,7 @@ SPEED_FLOOR = 1e-3  # least speed of the travel time, at a wall
 LOOKAHEAD = 2.0  # radius of the guide's look-ahead circle, in grid cells
 DIRECTIONS = 32  # directions sampled on that circle
 CONE = math.radians(45.0)  # the most the repulsion may turn a step away from the guide
+DEAD_BAND = math.radians(1.0)  # a smaller change of heading is not taken
 BLOCKED = 1e12  # T at grid nodes in obstacles, on walls, or cut off from the goal
 _ANGLES = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
 _CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES)])  # the look-ahead's unit offsets
@@ -69,7 +86,7 @@ class Guide:
     the plain geodesic distance to the goal (`distance`, for the fitness of unfinished paths and
     the last step's line of sight; where the goal cannot be reached, that of the nearest node
     that can) on nodes origin + (i·hx, j·hy), `[j, i]`. `walls` holds the bounds' four edges in
-    `navopt.workspace.Edges.segments` form."""
+    `navopt.geometry.workspace.Edges.segments` form."""
 
     origin: tuple[float, float]
     spacing: tuple[float, float]
@@ -81,11 +98,6 @@ class Guide:
     @property
     def margins(self) -> np.ndarray:
         return MARGIN_PER_D2 * self.levels
-
-    def kernel_args(self) -> tuple:
-        """What the guided navigation kernel reads, in its order (the levels as D2 values, so the
-        kernel holds no module constant, whose change numba's cache would not see)."""
-        return (self.times, self.levels, self.distance, *self.origin, *self.spacing, self.walls)
 
     def remaining(self, points) -> np.ndarray:
         """Geodesic distance to the goal at each of `points` ((n, 2)), bilinear on the grid; in an
@@ -99,7 +111,8 @@ class Guide:
 
 
 def guide_of(scenario) -> Guide:
-    """The scenario's guide, built on first use and cached per geometry (like navopt.optimum)."""
+    """The scenario's guide, built on first use and cached per geometry (like
+    navopt.geometry.optimum)."""
     return _build(
         tuple(map(float, scenario.bounds)),
         tuple(map(float, scenario.start)),
@@ -263,7 +276,8 @@ def guide_direction(x, y, time, x0, y0, hx, hy):
 def guided_repulsion_at(x, y, repulse, d1, d2, seg, walls, grid, near):
     """The paper's edge integrals, `repulse` = k2·Q_o, over every obstacle edge and wall whose own
     distance lies in (D1, D2]. Obstacle edges are read through `grid` (the scenario's
-    navopt.spatial index of `seg`), only those near the point; `near` is scratch room for every
+    navopt.geometry.spatial index of `seg`), only those near the point; `near` is scratch room for
+    every
     edge's index."""
     ex = 0.0
     ey = 0.0
@@ -296,3 +310,190 @@ def within_cone(vx, vy, gx, gy):
         return math.atan2(vy, vx)
     turn = CONE if across >= 0.0 else -CONE
     return math.atan2(gy, gx) + turn
+
+
+class Inputs(NamedTuple):
+    """What the guided kernels read of a scenario and its guide (built by `inputs`). The levels
+    come as D2 values, so the kernel holds no module constant whose change numba's cache would
+    not see. The scenario's edge grid (`EdgeGrid.arrays`) travels beside it: numba cannot hand a
+    tuple nested in a named tuple to a parallel loop."""
+
+    start: np.ndarray  # (2,)
+    goal: np.ndarray  # (2,)
+    tol: float
+    max_steps: int
+    seg: np.ndarray  # navopt.geometry.workspace.Edges.segments
+    times: np.ndarray  # Guide.times
+    levels: np.ndarray  # Guide.levels
+    distance: np.ndarray  # Guide.distance
+    x0: float  # Guide.origin and Guide.spacing
+    y0: float
+    hx: float
+    hy: float
+    walls: np.ndarray  # Guide.walls
+
+
+def inputs(scenario) -> Inputs:
+    guide = scenario.precomputed
+    return Inputs(
+        np.asarray(scenario.start, dtype=np.float64),
+        np.asarray(scenario.goal, dtype=np.float64),
+        float(scenario.tolerance),
+        int(scenario.max_steps),
+        scenario.edges.segments,
+        guide.times,
+        guide.levels,
+        guide.distance,
+        *guide.origin,
+        *guide.spacing,
+        guide.walls,
+    )
+
+
+@numba.njit(cache=True, error_model="numpy")
+def heading(x, y, dgx, dgy, gap, p, s, grid, time, near):
+    """(α, guided) at (x, y), with (dgx, dgy, gap) its offset to the goal and `time` the guide's
+    level for p's D2: the direction of E = k1·Q_G·g + R kept within CONE of the guide g, and
+    whether it was (the dead band applies to it); or, within a step of the goal and in its line
+    of sight (its geodesic distance is the straight one), straight at it, since with S_w ≤ 2·Tol
+    that step lands within Tol, where a step turned by the repulsion could circle the goal for
+    ever. `near` is guided_repulsion_at's scratch."""
+    step = p[STEP]
+    if gap < step + s.tol and sample(s.distance, x, y, s.x0, s.y0, s.hx, s.hy) < gap + 2.0 * (
+        s.hx + s.hy
+    ):
+        return math.atan2(dgy, dgx), False
+    ux, uy = guide_direction(x, y, time, s.x0, s.y0, s.hx, s.hy)
+    if ux == 0.0 and uy == 0.0:  # off the guide's grid of free space: head for the goal
+        ux, uy = dgx / gap, dgy / gap
+    attract = p[K1] * p[Q_GOAL]
+    rx, ry = guided_repulsion_at(x, y, p[K2] * p[Q_OBS], p[D1], p[D2], s.seg, s.walls, grid, near)
+    return within_cone(attract * ux + rx, attract * uy + ry, ux, uy), True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def navigate_into(out, p, s, grid):
+    """Fill `out` with the path for parameter row `p` through the scenario `s` (`Inputs`, with
+    its edge grid `grid`);
+    return (steps, reached, stuck_at): steps of S_w along `heading`. A change of heading smaller
+    than DEAD_BAND is not taken: the sampled guide dithers by a fraction of a degree, and eq. 12
+    would count every change of turning sense as a reversal."""
+    x, y = s.start[0], s.start[1]
+    gx, gy = s.goal[0], s.goal[1]
+    step = p[STEP]
+    time = s.times[margin_level(p[D2], s.levels)]  # the guide whose margin suits this D2
+    near = np.empty(s.seg.shape[0], dtype=np.int64)  # guided_repulsion_at's scratch
+    before = 0.0
+    out[0, 0] = x
+    out[0, 1] = y
+    k = 0
+    stuck_at = -1
+    dgx, dgy, gap = goal_offset(x, y, gx, gy)
+    reached = gap < s.tol
+    while not reached and k < s.max_steps:
+        alpha, guided = heading(x, y, dgx, dgy, gap, p, s, grid, time, near)
+        if guided and k > 0:
+            turn = (alpha - before + math.pi) % (2.0 * math.pi) - math.pi
+            if abs(turn) < DEAD_BAND:
+                alpha = before
+        before = alpha
+        x += step * math.cos(alpha)
+        y += step * math.sin(alpha)
+        k += 1
+        out[k, 0] = x
+        out[k, 1] = y
+        dgx, dgy, gap = goal_offset(x, y, gx, gy)
+        reached = gap < s.tol
+        if stuck_at < 0 and k >= STUCK_WINDOW and stalled(out, k, step):
+            stuck_at = k
+    return k, reached, stuck_at
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def navigate_many(X, s, grid):
+    n = X.shape[0]
+    points = np.empty((n, s.max_steps + 1, 2))
+    steps = np.empty(n, dtype=np.int64)
+    reached = np.empty(n, dtype=np.bool_)
+    stuck_at = np.empty(n, dtype=np.int64)
+    for k in numba.prange(n):
+        steps[k], reached[k], stuck_at[k] = navigate_into(points[k], X[k], s, grid)
+    return points, steps, reached, stuck_at
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _field_points(points, p, s, grid):
+    """The field at each point: the unit step direction `heading` (without the dead band, which
+    depends on the heading before) scaled by |k1·Q_G·g + R|, or by k1·Q_G on the last step."""
+    out = np.empty_like(points)
+    time = s.times[margin_level(p[D2], s.levels)]
+    near = np.empty(s.seg.shape[0], dtype=np.int64)
+    attract = p[K1] * p[Q_GOAL]
+    for k in range(points.shape[0]):
+        x, y = points[k, 0], points[k, 1]
+        dgx, dgy, gap = goal_offset(x, y, s.goal[0], s.goal[1])
+        if gap == 0.0:
+            out[k, 0] = 0.0
+            out[k, 1] = 0.0
+            continue
+        alpha, guided = heading(x, y, dgx, dgy, gap, p, s, grid, time, near)
+        size = attract
+        if guided:
+            ux, uy = guide_direction(x, y, time, s.x0, s.y0, s.hx, s.hy)
+            if ux == 0.0 and uy == 0.0:
+                ux, uy = dgx / gap, dgy / gap
+            rx, ry = guided_repulsion_at(
+                x, y, p[K2] * p[Q_OBS], p[D1], p[D2], s.seg, s.walls, grid, near
+            )
+            size = math.hypot(attract * ux + rx, attract * uy + ry)
+        out[k, 0] = size * math.cos(alpha)
+        out[k, 1] = size * math.sin(alpha)
+    return out
+
+
+class GuidedModel(FieldModel):
+    """The guide of fast marching, the paper's repulsion within CONE of it, and eq. 12 read for
+    a field that may leave D1 (docs/model.md)."""
+
+    name = "guided"
+    walls_count = True  # the walls repel, so they count for clearance too
+
+    def prepare(self, scenario) -> Guide:
+        return guide_of(scenario)
+
+    def field(self, scenario, params, points):
+        grid = scenario.edge_grid.arrays
+        return _field_points(points, params.to_array(), inputs(scenario), grid)
+
+    def navigate_batch(self, scenario, X, escape):  # no local minima: escape does not apply
+        return navigate_many(X, inputs(scenario), scenario.edge_grid.arrays)
+
+    def navigate_one(self, scenario, row, escape):
+        s = inputs(scenario)
+        out = np.empty((s.max_steps + 1, 2))
+        steps, reached, stuck_at = navigate_into(out, row, s, scenario.edge_grid.arrays)
+        return out[: steps + 1].copy(), int(steps), bool(reached), int(stuck_at)
+
+    def fitness_terms(self, scenario, X, paths, metrics):
+        """The paper's terms with two departures: an unfinished path's f1 grows by the geodesic
+        distance it has left, so that failures still point to the goal and a population of
+        failures can improve; and f4 credits D1 only as far as the path keeps it, 1 / min(D1,
+        max(d_min, D_MIN_FLOOR)), since the guide may carry a path inside D1."""
+        terms = paper_terms(
+            paths.steps,
+            paths.reached,
+            metrics["collisions"] > 0,
+            metrics["rd_back"],
+            metrics["d_min"],
+            X[:, STEP],
+            X[:, D1],
+            scenario.max_steps,
+        )
+        last = paths.points[np.arange(len(X)), paths.steps]
+        terms[:, 0] += np.where(paths.reached, 0.0, scenario.precomputed.remaining(last))
+        kept = np.maximum(np.asarray(metrics["d_min"], dtype=float), D_MIN_FLOOR)
+        terms[:, 3] = 1.0 / np.minimum(X[:, D1], kept)
+        return terms
+
+
+MODEL = GuidedModel()

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from navopt.workspace import AX, AY, BX, BY, Edges, point_edge_dist_sq
+from navopt.geometry.workspace import AX, AY, BX, BY, Edges, point_edge_dist_sq
 
 MAX_CELLS = 1 << 20  # a bound on the grid's size, whatever the map and D2
 PAD = 1e-9  # relative padding of edge boxes and query boxes, far above rounding
@@ -231,8 +231,9 @@ def nearest_edge_dist_sq(grid, seg, x, y, guess, out):
 @numba.njit(cache=True)
 def inside_any_obstacle(grid, seg, boxes, x, y, out, parity):
     """True if (x, y) is strictly inside some obstacle: the crossing-number test of
-    `navopt.workspace.point_in_obstacle` (same formula, same bounding-box gate), over the edges
-    the ray from the point towards +x can cross. `parity` is all False on entry and on return."""
+    `navopt.geometry.workspace.point_in_obstacle` (same formula, same bounding-box gate), over the
+    edges the ray from the point towards +x can cross. `parity` is all False on entry and on
+    return."""
     # The edge boxes' padding covers a crossing abscissa that rounds past its edge's box.
     m = edges_in_box(grid, x, y, math.inf, y, out)
     for s in range(m):

@@ -33,15 +33,18 @@ import heapq
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
-from navopt.scenario import Scenario
-from navopt.spatial import axis_range, build_grid, cell_size
-from navopt.workspace import AX, AY, BX, BY, pack_edges
+from navopt.geometry.spatial import axis_range, build_grid, cell_size
+from navopt.geometry.workspace import AX, AY, BX, BY, pack_edges
+
+if TYPE_CHECKING:  # the scenario is built above the geometry; only its type is named here
+    from navopt.scenario import Scenario
 
 QUAD_SEGS = 16
 # Buffer distance per unit of clearance: the outline then circumscribes the true offset curve.
@@ -49,7 +52,7 @@ INFLATION = 1.0 / math.cos(3 * math.pi / (8 * QUAD_SEGS))
 # Relative slack of the tangent test: keeping a near-tangent pair only costs one visibility test.
 _TANGENT_TOL = 1e-9
 # Relative shrink of the clearance a path is compared at, so that rounding never puts the path's
-# own nearest point inside the buffered outline (compare).
+# own nearest point inside the buffered outline (against_optimum).
 _MARGIN = 1e-9
 # Relative bound above which an orientation test's sign is certain: far above the (3 + 16ε)ε
 # that rounding can reach (Shewchuk), so a crossing it reports is one GEOS reports too.
@@ -137,7 +140,7 @@ def _solve(
 @dataclass(frozen=True)
 class _Region:
     """The free region of one clearance, and its graph's corners and outline index: what every
-    start shares (compare asks from the scenario's start and from a path's last point)."""
+    start shares (against_optimum asks from the scenario's start and from a path's last point)."""
 
     obstacles: BaseGeometry
     room: BaseGeometry
@@ -317,8 +320,8 @@ def _split(dx, dy, unit_before, unit_after):
 
 
 def _outline_grid(free: BaseGeometry) -> tuple:
-    """The free region's outline edges (navopt.workspace's `Edges.segments`) and their
-    navopt.spatial grid, about one edge per cell (`EdgeGrid.arrays`)."""
+    """The free region's outline edges (navopt.geometry.workspace's `Edges.segments`) and their
+    navopt.geometry.spatial grid, about one edge per cell (`EdgeGrid.arrays`)."""
     edges = pack_edges(list(shapely.get_parts(free)))
     return edges.segments, build_grid(edges, cell_size(edges, (0.0, 0.0))).arrays
 
@@ -383,7 +386,7 @@ def _proper(ax, ay, bx, by, cx, cy, dx, dy):
     return a != 0 and b != 0 and a != b
 
 
-def compare(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bool) -> dict:
+def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bool) -> dict:
     """How a navigated path's length compares with the optimum, like with like: at clearance 0,
     and at the path's own clearance c (its d_min, capped by its points' distance to the walls,
     which the paper model's d_min does not count; shrunk by INFLATION and by _MARGIN so the
