@@ -31,7 +31,7 @@ import numba
 import navopt
 import navopt.evaluation.problem
 import navopt.solver
-from navopt.algorithms.termination import StallTermination
+from navopt.algorithms.termination import StallTermination, StopRule
 from navopt.registry import find_plugins
 
 REPO = Path(__file__).resolve().parents[1]
@@ -112,7 +112,7 @@ def main(argv=None) -> None:
     algos = args.algos or [a for a in ALGORITHMS if a in installed]
     # Warm up: compile the kernels and import every plugin before timing anything.
     for algo in algos:
-        navopt.solve(scenario, algo, seed=args.seed, max_evals=100)
+        navopt.solve(scenario, algo, seed=args.seed, stop=StopRule(max_evals=100))
 
     print(
         f"{scenario.name}, seed {args.seed}, population {args.pop_size}, "

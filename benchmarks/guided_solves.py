@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from navopt import Scenario, solve
+from navopt.algorithms.termination import StopRule
 
 SCENARIOS = [Path("scenarios") / f"{n}.json" for n in ("trap_u_guided", "trap_wall_guided", "maze")]
 
@@ -29,7 +30,10 @@ def main() -> None:
         scenario = Scenario.load(path)
         for algo in ("ga", "sa", "hgsa"):
             began = time.perf_counter()
-            results = [solve(scenario, algo, seed=s, max_evals=args.max_evals) for s in range(10)]
+            results = [
+                solve(scenario, algo, seed=s, stop=StopRule(max_evals=args.max_evals))
+                for s in range(10)
+            ]
             ok = sum(r.reached and not r.collision for r in results)
             ratios = [r.reference["length_ratio_same_clearance"] for r in results]
             ratios = np.array([np.nan if v is None else v for v in ratios])

@@ -50,6 +50,7 @@ import numpy as np
 import shapely
 
 from navopt import solve
+from navopt.algorithms.termination import StopRule
 from navopt.importers import READERS, MapError, import_map
 from navopt.importers.base import clean_polygons
 from navopt.scenario import Scenario
@@ -243,7 +244,7 @@ def solved(seed: int, kind: str, file: Path, scenarios: list[dict], args) -> tup
     for k, data in enumerate(scenarios):
         spec = Scenario.from_dict(data, source=f"{kind}[{k}]")
         began = time.perf_counter()
-        result = solve(spec, "hgsa", seed=k, max_evals=args.max_evals)
+        result = solve(spec, "hgsa", seed=k, stop=StopRule(max_evals=args.max_evals))
         times.append(time.perf_counter() - began)
         nodes = "×".join(
             map(str, spec.precomputed.distance.shape[::-1])

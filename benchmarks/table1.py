@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from navopt.report import write_report
-from navopt.study import PAPER_STUDY, load_rows
+from navopt.study import load_rows, paper_study, run_study
 
 
 def _progress(done: int, total: int, row) -> None:
@@ -35,8 +35,8 @@ def _progress(done: int, total: int, row) -> None:
 def run(folder: Path, numba_threads: int | None, workers: int | None) -> tuple[float, Path]:
     store = folder / "study.db"
     started = time.perf_counter()
-    outcome = PAPER_STUDY.run(
-        store, workers=workers, numba_threads=numba_threads, progress=_progress
+    outcome = run_study(
+        paper_study(), store, workers=workers, numba_threads=numba_threads, progress=_progress
     )
     wall = time.perf_counter() - started
     print(outcome.summary(), file=sys.stderr)

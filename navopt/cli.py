@@ -19,7 +19,7 @@ from typing import Annotated, Any
 
 import typer
 
-from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
+from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS, StopRule
 
 app = typer.Typer(
     help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
@@ -275,10 +275,7 @@ def solve(
                 algo,
                 seed=seed,
                 options=options,
-                max_evals=max_evals,
-                stall_generations=stall,
-                max_generations=max_generations,
-                stall_tolerance=stall_tol,
+                stop=StopRule(max_evals, stall, max_generations, stall_tol),
                 progress=report,
             )
         document = {**result.to_dict(), "scenario_spec": spec.to_dict()}
@@ -690,11 +687,8 @@ def pareto(
         spec = Scenario.load(scenario)
         _output_dir(out, "--out")
         settings = dict(
-            max_evals=max_evals,
             pop_size=pop_size,
-            stall_generations=stall,
-            max_generations=max_generations,
-            stall_tolerance=stall_tol,
+            stop=StopRule(max_evals, stall, max_generations, stall_tol),
             options=_parse_options(option),
         )
         if seeds == 1:
@@ -771,15 +765,15 @@ def study(
     report."""
     with _reported():
         from navopt.report import write_report
-        from navopt.study import PAPER_STUDY, run_study
+        from navopt.study import PAPER_OPTIONS, StudyDefinition, paper_scenarios, run_study
 
         if paper:
             if scenarios or algo or option or planner:
                 raise UsageProblem(
                     "--paper defines the scenarios, algorithms and options itself (no --planner)"
                 )
-            scenarios, algo = list(PAPER_STUDY.scenarios), list(PAPER_STUDY.algorithms)
-            options = PAPER_STUDY.options
+            scenarios, algo = list(paper_scenarios()), list(PAPER_OPTIONS)
+            options = PAPER_OPTIONS
         else:
             if not scenarios or not (algo or planner):
                 raise UsageProblem(
@@ -792,25 +786,21 @@ def study(
             )
         _output_file(store, "--store")
         _output_dir(out, "--out")
+        definition = StudyDefinition.build(
+            scenarios,
+            algo or [],
+            runs,
+            options=options,
+            stop=StopRule(max_evals, stall, max_generations, stall_tol),
+            planners=planner or [],
+            planner_options={"*": _parse_options(planner_option)} if planner_option else {},
+            budget=budget,
+            clearance=clearance,
+            simplify=simplify,
+        )
         with _study_progress() as report:
             outcome = run_study(
-                scenarios,
-                algo or [],
-                runs,
-                store,
-                workers=workers,
-                scheduler=scheduler,
-                options=options,
-                max_evals=max_evals,
-                stall_generations=stall,
-                max_generations=max_generations,
-                stall_tolerance=stall_tol,
-                progress=report,
-                planners=planner or [],
-                planner_options={"*": _parse_options(planner_option)} if planner_option else {},
-                budget=budget,
-                clearance=clearance,
-                simplify=simplify,
+                definition, store, workers=workers, scheduler=scheduler, progress=report
             )
         out.mkdir(parents=True, exist_ok=True)
         write_report(store, out)

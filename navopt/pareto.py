@@ -32,13 +32,15 @@ import numpy as np
 from pymoo.indicators.hv import HV
 from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
-from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.models.base import D_MIN_FLOOR
 from navopt.params import FieldParams
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import Progress, RunRecord, optimise
+
+PARETO_STOP = StopRule(max_evals=10_000)  # a front needs a budget: NSGA-II rarely stalls
 
 
 @dataclass(frozen=True)
@@ -165,10 +167,7 @@ def run_pareto(
     *,
     algo: str = "nsga2",
     pop_size: int = 100,
-    max_evals: int | None = 10_000,
-    stall_generations: int = STALL_GENERATIONS,
-    max_generations: int = MAX_GENERATIONS,
-    stall_tolerance: float = 0.0,
+    stop: StopRule = PARETO_STOP,
     options: Mapping[str, Any] | None = None,
     progress: Callable[[Progress], None] | None = None,
 ) -> ParetoResult:
@@ -186,10 +185,7 @@ def run_pareto(
         algo,
         seed=seed,
         options={"pop_size": pop_size, **dict(options or {})},
-        max_evals=max_evals,
-        stall_generations=stall_generations,
-        max_generations=max_generations,
-        stall_tolerance=stall_tolerance,
+        stop=stop,
         progress=progress,
     )
     X, ev = run.final()

@@ -29,12 +29,7 @@ from pydantic import (
 from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
-from navopt.algorithms.termination import (
-    MAX_GENERATIONS,
-    STALL_GENERATIONS,
-    StallTermination,
-    optimum,
-)
+from navopt.algorithms.termination import PAPER_STOP, StallTermination, StopRule, optimum
 from navopt.evaluation.judge import judge
 from navopt.evaluation.problem import Evaluation, NavigationProblem, evaluate
 from navopt.params import FieldParams
@@ -240,15 +235,11 @@ def optimise(
     *,
     seed: int = 0,
     options: dict[str, Any] | None = None,
-    max_evals: int | None = None,
-    stall_generations: int = STALL_GENERATIONS,
-    max_generations: int = MAX_GENERATIONS,
-    stall_tolerance: float = 0.0,
+    stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
 ) -> Optimisation:
-    """Run the algorithm plugin named `algo` on `scenario` under navopt's stop criterion
-    (`StallTermination`; `stall_tolerance` is the relative gain below which a generation does
-    not count as an improvement, 0 by default as in the paper).
+    """Run the algorithm plugin named `algo` on `scenario` until `stop` (the paper's rule by
+    default: navopt.algorithms.termination.StopRule) says so.
 
     The problem is multi-objective if the plugin says so.
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
@@ -261,7 +252,7 @@ def optimise(
     algorithm = plugin.build(options)
     multi = plugin.multi_objective
     problem = NavigationProblem(scenario, multi_objective=multi)
-    termination = StallTermination(stall_generations, max_generations, max_evals, stall_tolerance)
+    termination = stop.termination()
     history = _History(progress)
 
     started = time.perf_counter()
@@ -289,10 +280,7 @@ def solve(
     *,
     seed: int = 0,
     options: dict[str, Any] | None = None,
-    max_evals: int | None = None,
-    stall_generations: int = STALL_GENERATIONS,
-    max_generations: int = MAX_GENERATIONS,
-    stall_tolerance: float = 0.0,
+    stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
 ) -> SolveResult:
     """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`.
@@ -305,10 +293,7 @@ def solve(
         algo,
         seed=seed,
         options=options,
-        max_evals=max_evals,
-        stall_generations=stall_generations,
-        max_generations=max_generations,
-        stall_tolerance=stall_tolerance,
+        stop=stop,
         progress=progress,
     )
     X, chosen = run.final()

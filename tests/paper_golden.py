@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from navopt import Scenario
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.navigator import navigate_batch
 from navopt.evaluation.problem import evaluate
 from navopt.solver import solve
@@ -34,7 +35,10 @@ def _digest(array) -> str:
 
 def solve_record(name: str, algo: str, seed: int) -> dict:
     result = solve(
-        Scenario.load(SCENARIOS / f"{name}.json"), algo, seed=seed, max_evals=SOLVE_EVALS
+        Scenario.load(SCENARIOS / f"{name}.json"),
+        algo,
+        seed=seed,
+        stop=StopRule(max_evals=SOLVE_EVALS),
     )
     return {
         "fitness": float(result.fitness).hex(),

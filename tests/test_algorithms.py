@@ -21,7 +21,7 @@ from pymoo.optimize import minimize
 import navopt
 from navopt.algorithms import annealing
 from navopt.algorithms.annealing import BinaryAnnealingGA, BinaryEncoding, roulette_wheel
-from navopt.algorithms.termination import StallTermination
+from navopt.algorithms.termination import StallTermination, StopRule
 
 BUILTIN = ("ga", "sa", "hgsa", "nsga2")
 EXTRAS = ("de", "cmaes", "pso")  # from plugins/navopt-extras
@@ -52,11 +52,11 @@ def test_same_seed_same_result_to_the_bit(env2, algo):
     # The global numpy generator is disturbed differently before each run: an operator that
     # draws from it instead of the seeded generator would show up as a difference.
     np.random.seed(1)  # noqa: NPY002 (on purpose: the legacy global generator)
-    first = navopt.solve(env2, algo, seed=7, max_evals=1500)
+    first = navopt.solve(env2, algo, seed=7, stop=StopRule(max_evals=1500))
     np.random.seed(2)  # noqa: NPY002 (on purpose: the legacy global generator)
-    other = navopt.solve(env2, algo, seed=8, max_evals=1500)
+    other = navopt.solve(env2, algo, seed=8, stop=StopRule(max_evals=1500))
     np.random.seed(3)  # noqa: NPY002 (on purpose: the legacy global generator)
-    again = navopt.solve(env2, algo, seed=7, max_evals=1500)
+    again = navopt.solve(env2, algo, seed=7, stop=StopRule(max_evals=1500))
 
     a, b = _fingerprint(first), _fingerprint(again)
     np.testing.assert_array_equal(a[0], b[0])  # params, to the bit
@@ -267,7 +267,7 @@ class Record(Callback):
 
 def _run(algorithm, problem, generations, seed=0):
     record = Record()
-    termination = StallTermination(stall_generations=10_000, max_generations=generations)
+    termination = StopRule(stall_generations=10_000, max_generations=generations).termination()
     res = minimize(problem, algorithm, termination, seed=seed, callback=record)
     return res, record.rows
 
@@ -312,7 +312,7 @@ def test_the_best_so_far_is_kept_apart_from_the_population():
             best.append(float(algorithm.opt.get("F")[0, 0]))
             assert best[-1] <= algorithm.pop.get("F").min()
 
-    termination = StallTermination(stall_generations=10_000, max_generations=30)
+    termination = StopRule(stall_generations=10_000, max_generations=30).termination()
     res = minimize(
         problem, BinaryAnnealingGA(pop_size=10, sa_moves=1), termination, seed=0, callback=Best()
     )
@@ -335,7 +335,7 @@ def test_pop_is_the_current_population():
             np.testing.assert_array_equal(F[:, 0], algorithm.fitness)
             seen.append(pop)
 
-    termination = StallTermination(stall_generations=10_000, max_generations=5)
+    termination = StopRule(stall_generations=10_000, max_generations=5).termination()
     res = minimize(
         problem, BinaryAnnealingGA(pop_size=8, sa_moves=1), termination, seed=0, callback=Check()
     )
@@ -392,7 +392,7 @@ def _run_termination(termination, best_values, evals_per_generation=50, force_at
 
 def test_stall_stops_after_exactly_n_non_improving_generations():
     values = [10.0, 9.0, 9.0, 8.0] + [8.0] * 10 + [1.0]
-    termination = StallTermination(stall_generations=5, max_generations=100)
+    termination = StopRule(stall_generations=5, max_generations=100).termination()
     assert _run_termination(termination, values) == 4 + 5
     assert termination.generations == 9 and termination.stalled == 5
     assert termination.reason == "stalled"
@@ -400,27 +400,44 @@ def test_stall_stops_after_exactly_n_non_improving_generations():
 
 def test_stall_needs_a_strict_improvement():
     values = [5.0, 5.0, 5.0 - 1e-12, 5.0 - 1e-12, 5.0 - 1e-12]
-    termination = StallTermination(stall_generations=2, max_generations=100)
+    termination = StopRule(stall_generations=2, max_generations=100).termination()
     assert _run_termination(termination, values) == 5
     assert termination.reason == "stalled"
 
 
 def test_stall_tolerance_ignores_crumbs_but_counts_progress_that_adds_up():
     crumbs = [100.0 * (1 - 1e-6) ** k for k in range(200)]  # 1e-6 a generation, forever
-    assert _run_termination(StallTermination(5, 1000), crumbs) is None  # the paper's rule
-    tolerant = StallTermination(5, 1000, stall_tolerance=1e-4)
+    assert (
+        _run_termination(StopRule(stall_generations=5, max_generations=1000).termination(), crumbs)
+        is None
+    )  # the paper's rule
+    tolerant = StopRule(
+        stall_generations=5, max_generations=1000, stall_tolerance=1e-4
+    ).termination()
     assert _run_termination(tolerant, crumbs) == 1 + 5 and tolerant.reason == "stalled"
     # 3e-5 a generation: each step is below the tolerance, but every 4th generation the gain
     # since the last counted improvement passes it, so a stall of 5 never comes.
     steady = [100.0 * (1 - 3e-5) ** k for k in range(200)]
-    assert _run_termination(StallTermination(5, 1000, stall_tolerance=1e-4), steady) is None
+    assert (
+        _run_termination(
+            StopRule(stall_generations=5, max_generations=1000, stall_tolerance=1e-4).termination(),
+            steady,
+        )
+        is None
+    )
     negative = [-100.0 - 1e-5 * k for k in range(50)]  # relative to |best| below zero too
-    assert _run_termination(StallTermination(5, 1000, stall_tolerance=1e-4), negative) == 6
+    assert (
+        _run_termination(
+            StopRule(stall_generations=5, max_generations=1000, stall_tolerance=1e-4).termination(),
+            negative,
+        )
+        == 6
+    )
 
 
 def test_stall_respects_max_generations():
     values = list(np.linspace(100, 0, 40))  # always improving
-    termination = StallTermination(stall_generations=3, max_generations=25)
+    termination = StopRule(stall_generations=3, max_generations=25).termination()
     assert _run_termination(termination, values) == 25
     assert termination.reason == "max_generations"
     assert termination.perc == 1.0
@@ -428,28 +445,28 @@ def test_stall_respects_max_generations():
 
 def test_stall_respects_max_evals():
     values = list(np.linspace(100, 0, 40))
-    termination = StallTermination(stall_generations=3, max_generations=25, max_evals=420)
+    termination = StopRule(stall_generations=3, max_generations=25, max_evals=420).termination()
     assert _run_termination(termination, values, evals_per_generation=50) == 9  # 450 >= 420
     assert termination.reason == "max_evals"
-    assert _run_termination(StallTermination(max_evals=420), values, 50) == 9
+    assert _run_termination(StopRule(max_evals=420).termination(), values, 50) == 9
 
 
 def test_an_algorithm_may_stop_itself():
     values = list(np.linspace(100, 0, 40))
-    termination = StallTermination(stall_generations=3, max_generations=25)
+    termination = StopRule(stall_generations=3, max_generations=25).termination()
     assert _run_termination(termination, values, force_at=7) == 7
     assert termination.generations == 7  # the last generation is counted
     assert termination.reason == "algorithm"
 
 
 def test_stall_termination_rejects_bad_limits():
-    for args in [(0, 10), (5, 0), (5, 10, 0), (5, 10, None, -0.1), (5, 10, None, 1.5)]:
+    for args in [(None, 0, 10), (None, 5, 0), (0, 5, 10), (None, 5, 10, -0.1), (None, 5, 10, 1.5)]:
         with pytest.raises(ValueError):
-            StallTermination(*args)
+            StopRule(*args)
 
 
 def test_solve_stops_after_the_stall(env2):
-    result = navopt.solve(env2, "ga", seed=2, stall_generations=5)
+    result = navopt.solve(env2, "ga", seed=2, stop=StopRule(stall_generations=5))
     best = [row["best"] for row in result.history]
     assert result.stop_reason == "stalled" and len(best) == result.generations > 6
     assert len(set(best[-6:])) == 1 and best[-7] > best[-6]  # 5 generations without a change
@@ -457,7 +474,7 @@ def test_solve_stops_after_the_stall(env2):
 
 @pytest.mark.parametrize("algo", BUILTIN)
 def test_solve_stops_near_max_evals(env2, algo):
-    result = navopt.solve(env2, algo, seed=0, max_evals=700, stall_generations=1000)
+    result = navopt.solve(env2, algo, seed=0, stop=StopRule(max_evals=700, stall_generations=1000))
     assert result.stop_reason == "max_evals"
     per_generation = {"ga": 50, "sa": 50, "hgsa": 100, "nsga2": 50}[algo]
     assert 700 <= result.evaluations < 700 + per_generation
@@ -468,7 +485,7 @@ def test_solve_stops_near_max_evals(env2, algo):
 
 
 def test_nsga2_returns_a_feasible_path(env2):
-    result = navopt.solve(env2, "nsga2", seed=0, max_evals=3000)
+    result = navopt.solve(env2, "nsga2", seed=0, stop=StopRule(max_evals=3000))
     assert result.reached and not result.collision
     assert set(result.objectives) == {"length", "smoothness", "safety"}
     assert all(np.isfinite(v) for v in result.objectives.values())

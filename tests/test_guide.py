@@ -15,6 +15,7 @@ from conftest import SCENARIO_DIR, build, params
 from paper_golden import GOLDEN, records
 
 from navopt import FieldParams, Scenario
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.navigator import navigate, navigate_batch
 from navopt.evaluation.problem import evaluate
 from navopt.geometry.optimum import shortest_path
@@ -97,7 +98,7 @@ def test_the_guide_alone_reaches_the_goal_from_every_free_point(name, level):
 def test_guided_solves_reach_the_goal_collision_free_on_ten_seeds(name, algo):
     scenario = _guided(name)
     for seed in range(10):
-        result = solve(scenario, algo, seed=seed, max_evals=100)
+        result = solve(scenario, algo, seed=seed, stop=StopRule(max_evals=100))
         assert result.reached and not result.collision, f"{name} {algo} seed {seed}"
 
 

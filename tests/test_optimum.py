@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import navopt
 from navopt import Scenario, ScenarioError
+from navopt.algorithms.termination import StopRule
 from navopt.geometry.optimum import (
     INFLATION,
     QUAD_SEGS,
@@ -284,7 +285,9 @@ def test_compare_leaves_out_what_does_not_apply():
 
 
 def test_a_solve_with_no_reference_path_still_returns_its_result():
-    result = navopt.solve(scenario(ENCLOSED, start=(20, 20)), "ga", seed=0, max_evals=100)
+    result = navopt.solve(
+        scenario(ENCLOSED, start=(20, 20)), "ga", seed=0, stop=StopRule(max_evals=100)
+    )
     out = result.to_dict()
     assert not out["reached"] and out["optimal_length"] is None and out["length_ratio"] is None
 

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.models.base import D_MIN_FLOOR
 from navopt.pareto import (
@@ -149,11 +150,11 @@ def test_pareto_takes_the_stop_rule_of_solve():
     from navopt.cli import app
 
     env2 = str(ENV2)
-    loose = run_pareto(env2, 0, pop_size=20, max_evals=None, stall_generations=3,
-                       stall_tolerance=1.0)  # fmt: skip
-    strict = run_pareto(env2, 0, pop_size=20, max_evals=None, stall_generations=3)
+    tolerant = StopRule(max_evals=None, stall_generations=3, stall_tolerance=1.0)
+    loose = run_pareto(env2, 0, pop_size=20, stop=tolerant)
+    strict = run_pareto(env2, 0, pop_size=20, stop=StopRule(max_evals=None, stall_generations=3))
     assert loose.stop_reason == "stalled" and 4 <= loose.generations < strict.generations
-    capped = run_pareto(env2, 0, pop_size=20, max_evals=None, max_generations=5)
+    capped = run_pareto(env2, 0, pop_size=20, stop=StopRule(max_evals=None, max_generations=5))
     assert capped.stop_reason == "max_generations" and capped.generations == 5
     res = CliRunner().invoke(
         app,
@@ -171,7 +172,9 @@ def test_pareto_command_passes_the_stop_rule(tmp_path):
     res = CliRunner().invoke(app, [*args, "--stall", "3", "--stall-tol", "1"])
     assert res.exit_code == 0, res.output
     record = json.loads(res.stdout)
-    alone = run_pareto(ENV2, 0, pop_size=20, stall_generations=3, stall_tolerance=1.0)
+    alone = run_pareto(
+        ENV2, 0, pop_size=20, stop=StopRule(stall_generations=3, stall_tolerance=1.0)
+    )
     assert (record["stop_reason"], record["generations"]) == ("stalled", alone.generations)
     res = CliRunner().invoke(app, [*args, "--max-generations", "2"])
     assert json.loads(res.stdout)["generations"] == 2

@@ -26,6 +26,7 @@ from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 import navopt  # noqa: E402
 from navopt import FieldParams, plot  # noqa: E402
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import evaluate  # noqa: E402
 
 # Parameters near an HGSA optimum for env3 (a clean path) and poor ones (it runs into the L).
@@ -55,7 +56,7 @@ def poor_path(env3):
 @pytest.fixture(scope="module")
 def result_doc(env3):
     """A result file as `navopt solve --out` writes it (through JSON and back)."""
-    result = navopt.solve(env3, "hgsa", seed=0, max_evals=150)
+    result = navopt.solve(env3, "hgsa", seed=0, stop=StopRule(max_evals=150))
     doc = {**result.to_dict(), "scenario_spec": env3.to_dict()}
     return json.loads(json.dumps(doc))
 

@@ -21,6 +21,7 @@ from conftest import SCENARIO_DIR
 from typer.testing import CliRunner
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.cli import app
 from navopt.registry import find_plugins
 
@@ -107,7 +108,7 @@ def test_the_stall_tolerance_stops_the_guides_rga_early(guide_package, env2):
     """The paper's rule would not have stopped here: the best still fell within the last 20
     generations, by less than the tolerance. (Without one, this run goes on to 200.)"""
     tolerance = 1e-4
-    result = navopt.solve(env2, "rga", seed=2, stall_tolerance=tolerance)
+    result = navopt.solve(env2, "rga", seed=2, stop=StopRule(stall_tolerance=tolerance))
     assert result.stop_reason == "stalled" and result.generations < 100
     best = [row["best"] for row in result.history]
     anchor, last = best[-21], best[-20:]

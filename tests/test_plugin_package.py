@@ -7,6 +7,7 @@ import pytest
 from conftest import SCENARIO_DIR
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.registry import PluginError, find_plugins, load_plugin
 
 EXTRAS = ("de", "cmaes", "pso")
@@ -40,7 +41,7 @@ def test_extras_load_with_descriptions():
 
 @pytest.mark.parametrize("algo", EXTRAS)
 def test_extras_solve_env2(algo):
-    result = navopt.solve(SCENARIO_DIR / "env2.json", algo, seed=0, max_evals=2000)
+    result = navopt.solve(SCENARIO_DIR / "env2.json", algo, seed=0, stop=StopRule(max_evals=2000))
     assert result.reached and not result.collision
     assert result.algorithm == algo and result.scenario == "env2"
     assert result.evaluations <= 2000 + 50  # one generation of overshoot at most
@@ -49,7 +50,7 @@ def test_extras_solve_env2(algo):
 
 @pytest.mark.parametrize("algo", EXTRAS)
 def test_extras_honour_max_evals(env2, algo):
-    result = navopt.solve(env2, algo, seed=1, max_evals=400, stall_generations=1000)
+    result = navopt.solve(env2, algo, seed=1, stop=StopRule(max_evals=400, stall_generations=1000))
     assert result.stop_reason == "max_evals"
     assert 400 <= result.evaluations < 400 + 50
     assert result.history[-1]["evaluations"] == result.evaluations
@@ -57,7 +58,9 @@ def test_extras_honour_max_evals(env2, algo):
 
 @pytest.mark.parametrize("algo", EXTRAS)
 def test_extras_honour_the_stall_criterion(env2, algo):
-    result = navopt.solve(env2, algo, seed=0, stall_generations=5, max_generations=300)
+    result = navopt.solve(
+        env2, algo, seed=0, stop=StopRule(stall_generations=5, max_generations=300)
+    )
     assert result.stop_reason == "stalled"
     best = [row["best"] for row in result.history]
     assert len(set(best[-6:])) == 1 and (len(best) == 6 or best[-7] > best[-6])
@@ -65,7 +68,9 @@ def test_extras_honour_the_stall_criterion(env2, algo):
 
 @pytest.mark.parametrize("algo", EXTRAS)
 def test_extras_honour_max_generations(env2, algo):
-    result = navopt.solve(env2, algo, seed=0, max_generations=7, stall_generations=1000)
+    result = navopt.solve(
+        env2, algo, seed=0, stop=StopRule(max_generations=7, stall_generations=1000)
+    )
     assert result.generations == 7 and len(result.history) == 7
     assert result.stop_reason == "max_generations"
 
@@ -93,7 +98,11 @@ def test_extras_reject_bad_options(env2, algo, options):
 
 def test_options_reach_the_algorithm(env2):
     result = navopt.solve(
-        env2, "cmaes", seed=0, options={"pop_size": 12}, max_evals=200, stall_generations=1000
+        env2,
+        "cmaes",
+        seed=0,
+        options={"pop_size": 12},
+        stop=StopRule(max_evals=200, stall_generations=1000),
     )
     first, second = result.history[0]["evaluations"], result.history[1]["evaluations"]
     assert second - first == 12  # one CMA-ES generation of pop_size samples
@@ -105,9 +114,7 @@ def test_cma_es_stopping_itself_is_reported(env2):
     from navopt_extras import SeededCMAES
     from pymoo.optimize import minimize
 
-    from navopt.algorithms.termination import StallTermination
-
-    termination = StallTermination(stall_generations=1000, max_generations=1000)
+    termination = StopRule(stall_generations=1000, max_generations=1000).termination()
     res = minimize(
         navopt.NavigationProblem(env2),
         SeededCMAES(tolfun=1e9, tolfunhist=1e9),

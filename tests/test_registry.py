@@ -18,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.cli import app
 from navopt.registry import (
     FoundPlugin,
@@ -168,7 +169,9 @@ def test_plugin_attributes_from_decorator_or_docstring(registry):
 
 def test_a_working_third_party_plugin_runs_through_solve(registry, env2):
     _install_mixed(registry)
-    result = navopt.solve(env2, "fake_tiny", seed=0, options={"pop_size": 12}, max_evals=120)
+    result = navopt.solve(
+        env2, "fake_tiny", seed=0, options={"pop_size": 12}, stop=StopRule(max_evals=120)
+    )
     assert result.algorithm == "fake_tiny" and result.options == {"pop_size": 12}
     assert 120 <= result.evaluations < 132
 
@@ -212,7 +215,11 @@ def test_duplicate_names_warn_and_resolve(registry):
         warnings.simplefilter("error")
         load_plugin("ga")  # said once per discovery, from wherever it is loaded again
         navopt.solve(
-            navopt.Scenario.load(ENV2), "ga", seed=0, max_evals=20, options={"pop_size": 10}
+            navopt.Scenario.load(ENV2),
+            "ga",
+            seed=0,
+            options={"pop_size": 10},
+            stop=StopRule(max_evals=20),
         )
 
 

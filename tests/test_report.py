@@ -17,7 +17,7 @@ from navopt.report import (
     write_report,
 )
 from navopt.scenario import Scenario
-from navopt.study import StudyStore, run_study
+from navopt.study import StudyDefinition, StudyStore, run_study
 
 REPO = Path(__file__).resolve().parents[1]
 ENV1 = REPO / "scenarios" / "env1.json"
@@ -101,7 +101,9 @@ def test_compare_counts_successes_and_takes_medians_over_successful_paths():
 def test_a_study_of_planners_only_is_reported_side_by_side(tmp_path):
     store = tmp_path / "planners.db"
     planners = ["ompl-rrtconnect", "ompl-prmstar"]
-    outcome = run_study([ENV1], [], 2, store, workers=1, planners=planners, budget="200")
+    outcome = run_study(
+        StudyDefinition.build([ENV1], [], 2, planners=planners, budget="200"), store, workers=1
+    )
     assert (outcome.computed, outcome.failed) == (4, 0)
     report = write_report(store, tmp_path / "out")
     assert sorted(report.files) == [

@@ -22,18 +22,19 @@ import pytest
 from scipy.stats import mannwhitneyu
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.planners import Budget, plan
 from navopt.registry import find_plugins
 from navopt.report import summarise, write_report
 from navopt.study import (
     PAPER_OPTIONS,
-    PAPER_STUDY,
     SCHEDULER_TIMEOUT,
     SCHEMA_VERSION,
     StudyDefinition,
     StudyError,
     StudyStore,
     load_rows,
+    paper_study,
     run_seed,
     run_study,
 )
@@ -48,7 +49,7 @@ STUDY = {
     "algorithms": ["ga", "hgsa"],
     "runs": 3,
     "options": {"*": {"pop_size": 10}},
-    "max_evals": 500,
+    "stop": StopRule(max_evals=500),
     "planners": ["ompl-rrtconnect"],
     "budget": "300",
 }
@@ -58,10 +59,15 @@ VOLATILE = {"time_s", "worker", "finished_at", "attempts", "result"}
 
 
 def run_small(store, **overrides):
+    """The small study into `store`; `overrides` are StudyDefinition.build's and run_study's."""
     args = {**STUDY, **overrides}
-    return run_study(
-        args.pop("scenarios"), args.pop("algorithms"), args.pop("runs"), store, workers=2, **args
+    run = {
+        k: args.pop(k) for k in list(args) if k in ("progress", "scheduler", "scheduler_timeout")
+    }
+    definition = StudyDefinition.build(
+        args.pop("scenarios"), args.pop("algorithms"), args.pop("runs"), **args
     )
+    return run_study(definition, store, workers=2, **run)
 
 
 def comparable(rows):
@@ -99,11 +105,12 @@ def test_seed_is_a_documented_hash_of_the_run_identity():
 
 
 def test_paper_study_has_the_papers_settings():
-    assert PAPER_STUDY.runs == 15
-    assert (PAPER_STUDY.stall_generations, PAPER_STUDY.max_generations) == (20, 200)
-    assert PAPER_STUDY.max_evals is None
-    assert PAPER_STUDY.algorithms == ("ga", "sa", "hgsa")
-    assert [Path(p).name for p in PAPER_STUDY.scenarios] == ["env1.json", "env2.json", "env3.json"]
+    d = paper_study()
+    assert d.runs == 15
+    assert (d.stop.stall_generations, d.stop.max_generations) == (20, 200)
+    assert d.stop.max_evals is None and d.stop.stall_tolerance == 0
+    assert d.algorithms == ("ga", "sa", "hgsa")
+    assert [s.name for s in d.scenarios] == ["env1", "env2", "env3"]
     for algo in ("ga", "sa", "hgsa"):
         assert PAPER_OPTIONS[algo]["pop_size"] == 50
     for algo in ("ga", "hgsa"):
@@ -111,44 +118,46 @@ def test_paper_study_has_the_papers_settings():
         assert PAPER_OPTIONS[algo]["mutation_rate"] == 0.02
     for algo in ("sa", "hgsa"):
         assert PAPER_OPTIONS[algo]["cooling"] == 0.9
-    d = StudyDefinition.build(
-        PAPER_STUDY.scenarios,
-        PAPER_STUDY.algorithms,
-        PAPER_STUDY.runs,
-        options=PAPER_STUDY.options,
-    )
+    assert d.options == PAPER_OPTIONS
     d.validate_plugins()
     assert len(d.keys()) == 135
 
 
 def test_bad_definitions_are_refused(tmp_path):
     with pytest.raises(StudyError, match="options given for 'sa'"):
-        run_study([ENV1], ["ga"], 1, tmp_path / "a.db", options={"sa": {"cooling": 0.5}})
+        run_study(
+            StudyDefinition.build([ENV1], ["ga"], 1, options={"sa": {"cooling": 0.5}}),
+            tmp_path / "a.db",
+        )
     with pytest.raises(StudyError, match="unique"):
-        run_study([ENV1, ENV1], ["ga"], 1, tmp_path / "b.db")
+        run_study(StudyDefinition.build([ENV1, ENV1], ["ga"], 1), tmp_path / "b.db")
     with pytest.raises(navopt.registry.PluginError, match="rejected its options"):
-        run_study([ENV1], ["ga"], 1, tmp_path / "c.db", options={"ga": {"cooling": 0.5}})
+        run_study(
+            StudyDefinition.build([ENV1], ["ga"], 1, options={"ga": {"cooling": 0.5}}),
+            tmp_path / "c.db",
+        )
     with pytest.raises(navopt.registry.PluginError, match="multi-objective"):
-        run_study([ENV1], ["nsga2"], 1, tmp_path / "d.db")
+        run_study(StudyDefinition.build([ENV1], ["nsga2"], 1), tmp_path / "d.db")
     with pytest.raises(navopt.registry.PluginError, match="unknown planner 'rrt'"):
-        run_study([ENV1], [], 1, tmp_path / "e.db", planners=["rrt"])
+        run_study(StudyDefinition.build([ENV1], [], 1, planners=["rrt"]), tmp_path / "e.db")
     with pytest.raises(navopt.registry.PluginError, match="planner 'ompl-rrtconnect' rejected"):
         run_study(
-            [ENV1],
-            [],
-            1,
+            StudyDefinition.build(
+                [ENV1], [], 1, planners=["ompl-rrtconnect"], planner_options={"*": {"cooling": 0.5}}
+            ),
             tmp_path / "e.db",
-            planners=["ompl-rrtconnect"],
-            planner_options={"*": {"cooling": 0.5}},
         )
     with pytest.raises(StudyError, match="both an algorithm and a planner"):
-        run_study([ENV1], ["ga"], 1, tmp_path / "e.db", planners=["ga"])
+        run_study(StudyDefinition.build([ENV1], ["ga"], 1, planners=["ga"]), tmp_path / "e.db")
     with pytest.raises(StudyError, match="budget"):
-        run_study([ENV1], [], 1, tmp_path / "e.db", planners=["ompl-rrtconnect"], budget="fast")
+        run_study(
+            StudyDefinition.build([ENV1], [], 1, planners=["ompl-rrtconnect"], budget="fast"),
+            tmp_path / "e.db",
+        )
     with pytest.raises(StudyError, match="budget is for planners"):
-        run_study([ENV1], ["ga"], 1, tmp_path / "e.db", budget="200")
+        run_study(StudyDefinition.build([ENV1], ["ga"], 1, budget="200"), tmp_path / "e.db")
     with pytest.raises(StudyError, match="at least one algorithm or planner"):
-        run_study([ENV1], [], 1, tmp_path / "e.db")
+        run_study(StudyDefinition.build([ENV1], [], 1), tmp_path / "e.db")
     assert not (tmp_path / "a.db").exists() and not (tmp_path / "e.db").exists()
 
 
@@ -215,7 +224,7 @@ def test_any_run_can_be_recomputed_alone_with_solve_or_plan(reference):
                         row["algorithm"],
                         seed=row["seed"],
                         options={"pop_size": 10},
-                        max_evals=500,
+                        stop=StopRule(max_evals=500),
                     ).to_dict()
             finally:
                 numba.set_num_threads(default_threads)
@@ -238,7 +247,7 @@ def test_a_store_of_another_study_is_refused(reference, tmp_path):
     cases = [
         ({"algorithms": ["ga", "sa"]}, "algorithms"),
         ({"options": {"*": {"pop_size": 12}}}, "options of ga"),
-        ({"max_evals": 600}, "max_evals"),
+        ({"stop": StopRule(max_evals=600)}, "max_evals"),
         ({"scenarios": [ENV1]}, "scenarios"),
         ({"planners": ["ompl-bitstar"]}, "planners: store has ompl-rrtconnect"),
         ({"budget": "301"}, "definition of planner ompl-rrtconnect"),
@@ -305,20 +314,20 @@ def test_an_older_store_is_read_and_resumed(reference, tmp_path, version):
 
 def test_the_stall_tolerance_is_stored_passed_to_each_run_and_checked_on_resume(tmp_path):
     store = tmp_path / "tol.db"
-    d = dict(max_evals=2000, max_generations=200, workers=1)
-    loose = run_study([ENV1], ["hgsa"], 2, store, stall_tolerance=0.05, **d)
+    rule = StopRule(max_evals=2000, max_generations=200)
+    tolerant = StopRule(max_evals=2000, max_generations=200, stall_tolerance=0.05)
+    loose = run_study(StudyDefinition.build([ENV1], ["hgsa"], 2, stop=tolerant), store, workers=1)
     assert loose.computed == 2
     with StudyStore.read(store) as db:
         assert db.study["stall_tolerance"] == 0.05
     for row in load_rows(store, with_result=True):
-        alone = navopt.solve(ENV1, "hgsa", seed=row["seed"], max_evals=2000,
-                             max_generations=200, stall_tolerance=0.05)  # fmt: skip
+        alone = navopt.solve(ENV1, "hgsa", seed=row["seed"], stop=tolerant)
         assert row["result"]["evaluations"] == alone.evaluations
         assert row["result"]["fitness"] == alone.fitness
     with pytest.raises(StudyError, match="stall_tolerance: store has 0.05, requested 0.0"):
-        run_study([ENV1], ["hgsa"], 2, store, **d)
-    with pytest.raises(StudyError, match=r"stall_tolerance must be a number in \[0, 1\]"):
-        run_study([ENV1], ["hgsa"], 2, tmp_path / "bad.db", stall_tolerance=2, **d)
+        run_study(StudyDefinition.build([ENV1], ["hgsa"], 2, stop=rule), store, workers=1)
+    with pytest.raises(ValueError, match=r"stall_tolerance must be in \[0, 1\]"):
+        StopRule(stall_tolerance=2)
 
 
 def test_a_store_in_use_is_refused(tmp_path):
@@ -375,12 +384,14 @@ def test_a_killed_study_resumes_to_the_same_rows(reference, tmp_path):
     code = textwrap.dedent(
         f"""
         import time
-        from navopt.study import run_study
+        from navopt.algorithms.termination import StopRule
+        from navopt.study import StudyDefinition, run_study
+        study = StudyDefinition.build(
+            {STUDY["scenarios"]!r}, {STUDY["algorithms"]!r}, {STUDY["runs"]!r},
+            options={STUDY["options"]!r}, stop={STUDY["stop"]!r},
+            planners={STUDY["planners"]!r}, budget={STUDY["budget"]!r})
         # the pause after each stored run keeps the study running long enough to be killed
-        run_study({STUDY["scenarios"]!r}, {STUDY["algorithms"]!r}, {STUDY["runs"]!r},
-                  {str(store)!r}, workers=2, options={STUDY["options"]!r},
-                  max_evals={STUDY["max_evals"]!r}, planners={STUDY["planners"]!r},
-                  budget={STUDY["budget"]!r}, progress=lambda *_: time.sleep(0.25))
+        run_study(study, {str(store)!r}, workers=2, progress=lambda *_: time.sleep(0.25))
         """
     )
     driver = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path)
@@ -512,13 +523,15 @@ def test_a_worker_killed_mid_run_is_retried(test_plugins):
     marker = test_plugins / "killed-once"
     store = test_plugins / "retry.db"
     outcome = run_study(
-        [ENV1],
-        ["ga", "killer_once"],
-        2,
+        StudyDefinition.build(
+            [ENV1],
+            ["ga", "killer_once"],
+            2,
+            options={"*": {"pop_size": 10}, "killer_once": {"marker": str(marker)}},
+            stop=StopRule(max_evals=500),
+        ),
         store,
         workers=2,
-        options={"*": {"pop_size": 10}, "killer_once": {"marker": str(marker)}},
-        max_evals=500,
     )
     assert marker.exists()
     assert outcome.retried >= 1 and outcome.failed == 0 and outcome.computed == 4
@@ -526,7 +539,9 @@ def test_a_worker_killed_mid_run_is_retried(test_plugins):
     assert all(r["status"] == "ok" for r in rows)
     assert max(r["attempts"] for r in rows if r["algorithm"] == "killer_once") == 2
     for row in rows:  # retried or not, a run is the plain GA run of its seed
-        again = navopt.solve(ENV1, "ga", seed=row["seed"], options={"pop_size": 10}, max_evals=500)
+        again = navopt.solve(
+            ENV1, "ga", seed=row["seed"], options={"pop_size": 10}, stop=StopRule(max_evals=500)
+        )
         assert row["fitness"] == again.fitness
         assert [row[n] for n in navopt.PARAM_NAMES] == list(again.params.to_dict().values())
 
@@ -534,14 +549,16 @@ def test_a_worker_killed_mid_run_is_retried(test_plugins):
 def test_a_run_that_keeps_killing_workers_or_raises_is_stored_failed(test_plugins):
     store = test_plugins / "failed.db"
     outcome = run_study(
-        [ENV1],
-        ["killer_always", "raiser"],
-        1,
+        StudyDefinition.build(
+            [ENV1],
+            ["killer_always", "raiser"],
+            1,
+            options={"*": {"pop_size": 10}},
+            stop=StopRule(max_evals=500),
+        ),
         store,
         workers=1,
         max_retries=1,
-        options={"*": {"pop_size": 10}},
-        max_evals=500,
     )
     assert (outcome.computed, outcome.failed) == (2, 2)
     rows = {r["algorithm"]: r for r in load_rows(store)}

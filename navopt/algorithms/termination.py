@@ -1,6 +1,7 @@
-"""The paper's stop criterion, for any pymoo algorithm: the best solution found so far stays
-fixed for `stall_generations` consecutive generations; capped by `max_generations` and, if
-given, `max_evals` (checked after each generation, so the last generation may overshoot it).
+"""The paper's stop criterion (`StopRule`), for any pymoo algorithm (`StallTermination`): the
+best solution found so far stays fixed for `stall_generations` consecutive generations; capped
+by `max_generations` and, if given, `max_evals` (checked after each generation, so the last
+generation may overshoot it).
 
 "Best" is read from `algorithm.opt`, which every pymoo algorithm maintains: the least constraint
 violation first, then the ideal point of the objectives (the best F for one objective). It
@@ -17,6 +18,8 @@ cma package's own tolerances are met); that generation is still counted and `rea
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass
+
 import numpy as np
 from pymoo.core.termination import Termination
 
@@ -25,25 +28,47 @@ STALL_GENERATIONS = 20
 MAX_GENERATIONS = 200
 
 
-class StallTermination(Termination):
-    def __init__(
-        self,
-        stall_generations: int = STALL_GENERATIONS,
-        max_generations: int = MAX_GENERATIONS,
-        max_evals=None,
-        stall_tolerance: float = 0.0,
-    ):
-        super().__init__()
-        if stall_generations < 1 or max_generations < 1:
+@dataclass(frozen=True)
+class StopRule:
+    """When a run stops, as one value carried from the CLI (or a caller) to the algorithm: the best
+    stays fixed for `stall_generations` generations (gains below `stall_tolerance`, relative, do
+    not count), or `max_generations` generations, or `max_evals` evaluations (None: no cap)."""
+
+    max_evals: int | None = None
+    stall_generations: int = STALL_GENERATIONS
+    max_generations: int = MAX_GENERATIONS
+    stall_tolerance: float = 0.0
+
+    def __post_init__(self):
+        if self.stall_generations < 1 or self.max_generations < 1:
             raise ValueError("stall_generations and max_generations must be at least 1")
-        if max_evals is not None and max_evals < 1:
+        if self.max_evals is not None and self.max_evals < 1:
             raise ValueError("max_evals must be at least 1")
-        if not 0.0 <= stall_tolerance <= 1.0:
-            raise ValueError(f"stall_tolerance must be in [0, 1], got {stall_tolerance}")
-        self.stall_generations = stall_generations
-        self.max_generations = max_generations
-        self.max_evals = max_evals
-        self.stall_tolerance = stall_tolerance
+        if not 0.0 <= self.stall_tolerance <= 1.0:
+            raise ValueError(f"stall_tolerance must be in [0, 1], got {self.stall_tolerance}")
+
+    def termination(self) -> StallTermination:
+        """A fresh pymoo Termination that applies this rule to one run."""
+        return StallTermination(self)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+PAPER_STOP = StopRule()  # the paper's rule, the default of every run
+
+
+class StallTermination(Termination):
+    """A `StopRule` applied to one run: counts generations and stalls, and says why it stopped."""
+
+    def __init__(self, rule: StopRule | None = None):
+        super().__init__()
+        rule = rule or StopRule()
+        self.rule = rule
+        self.stall_generations = rule.stall_generations
+        self.max_generations = rule.max_generations
+        self.max_evals = rule.max_evals
+        self.stall_tolerance = rule.stall_tolerance
         self.best = None  # (least CV, ideal point)
         self.stalled = 0
         self.generations = 0

@@ -1,13 +1,14 @@
 """Studies: many seeded runs of several algorithms on several scenarios, stored in SQLite.
 
-    outcome = run_study(["scenarios/env1.json"], ["ga", "hgsa"], 15, "study.db")
+    study = StudyDefinition.build(["scenarios/env1.json"], ["ga", "hgsa"], 15)
+    outcome = run_study(study, "study.db")
     write_report("study.db", "report/")          # navopt.report.write_report
 
 A study is a grid scenario × algorithm × run index. Every run is an ordinary `navopt.solve`
 call whose seed is derived from the run's identity (`run_seed`), so any stored run can be
 recomputed alone and gives the same result to the bit:
 
-    navopt.solve(scenario, algorithm, seed=row["seed"], options=..., max_evals=...)
+    navopt.solve(scenario, algorithm, seed=row["seed"], options=..., stop=study.stop)
 
 One module per part, in the order the data flows:
 
@@ -16,7 +17,7 @@ One module per part, in the order the data flows:
 - `worker`: one run in a worker process (`run_task`: plain data in, plain data out);
 - `executors`: a local spawn process pool or a Dask cluster, as concurrent.futures executors;
 - `driver`: `run_study`, the one loop that submits runs, retries those whose worker died and
-  writes each finished run to the store (`StudyPlan`, `PAPER_STUDY`).
+  writes each finished run to the store; `paper_study()`, the paper's Table 1.
 
 The store layout, the seed formula and the resume rules are described in docs/studies.md.
 """
@@ -32,10 +33,9 @@ from navopt.study.definition import (
 from navopt.study.driver import (
     MAX_RETRIES,
     PAPER_OPTIONS,
-    PAPER_STUDY,
     StudyOutcome,
-    StudyPlan,
     paper_scenarios,
+    paper_study,
     print_progress,
     run_study,
 )
@@ -48,7 +48,6 @@ __all__ = [
     "COLUMN_NAMES",
     "MAX_RETRIES",
     "PAPER_OPTIONS",
-    "PAPER_STUDY",
     "RUN_COLUMNS",
     "SCHEDULER_TIMEOUT",
     "SCHEMA_VERSION",
@@ -56,10 +55,10 @@ __all__ = [
     "StudyDefinition",
     "StudyError",
     "StudyOutcome",
-    "StudyPlan",
     "StudyStore",
     "load_rows",
     "paper_scenarios",
+    "paper_study",
     "print_progress",
     "run_seed",
     "run_study",

@@ -11,7 +11,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
+from navopt.algorithms.termination import PAPER_STOP, StopRule
 from navopt.registry import PLANNERS, PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.version import __version__
@@ -73,10 +73,7 @@ class StudyDefinition:
     algorithms: tuple[str, ...]
     runs: int
     options: dict[str, dict[str, Any]]  # per algorithm, every algorithm present
-    max_evals: int | None = None
-    stall_generations: int = STALL_GENERATIONS
-    max_generations: int = MAX_GENERATIONS
-    stall_tolerance: float = 0.0
+    stop: StopRule = PAPER_STOP  # every algorithm run's
     navopt_version: str = __version__
     # per planner, every planner present: {"options": {...}, "budget": Budget.to_dict(),
     # "clearance": c, "simplify": bool}
@@ -90,10 +87,7 @@ class StudyDefinition:
         runs: int,
         *,
         options: Mapping[str, Mapping[str, Any]] | None = None,
-        max_evals: int | None = None,
-        stall_generations: int = STALL_GENERATIONS,
-        max_generations: int = MAX_GENERATIONS,
-        stall_tolerance: float = 0.0,
+        stop: StopRule = PAPER_STOP,
         planners: Iterable[str] = (),
         planner_options: Mapping[str, Mapping[str, Any]] | None = None,
         budget: Any = None,
@@ -122,16 +116,12 @@ class StudyDefinition:
                 "runs by name)"
             )
         _require_positive("runs", runs)
-        _require_positive("stall_generations", stall_generations)
-        _require_positive("max_generations", max_generations)
-        if max_evals is not None:
-            _require_positive("max_evals", max_evals)
-        if (
-            isinstance(stall_tolerance, bool)
-            or not isinstance(stall_tolerance, (int, float))
-            or not 0 <= stall_tolerance <= 1
-        ):
-            raise StudyError(f"stall_tolerance must be a number in [0, 1], got {stall_tolerance!r}")
+        if not isinstance(stop, StopRule):
+            raise StudyError(f"stop must be a navopt StopRule, got {stop!r}")
+        if stop.max_evals is not None:
+            _require_positive("max_evals", stop.max_evals)
+        _require_positive("stall_generations", stop.stall_generations)
+        _require_positive("max_generations", stop.max_generations)
         if (
             isinstance(clearance, bool)
             or not isinstance(clearance, (int, float))
@@ -149,10 +139,7 @@ class StudyDefinition:
             algorithms=algos,
             runs=runs,
             options=_per_name(options, algos, "algorithm"),
-            max_evals=max_evals,
-            stall_generations=stall_generations,
-            max_generations=max_generations,
-            stall_tolerance=float(stall_tolerance),
+            stop=StopRule(**{**stop.to_dict(), "stall_tolerance": float(stop.stall_tolerance)}),
             planners={
                 name: {
                     "options": plan_options[name],

@@ -8,15 +8,13 @@ import os
 import sys
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
-from navopt.scenario import Scenario
 from navopt.study.definition import RunKey, StudyDefinition, StudyError
 from navopt.study.executors import SCHEDULER_TIMEOUT, Backend, DaskCluster, LocalPool
 from navopt.study.store import StudyStore, row_from_reply
@@ -55,65 +53,31 @@ class StudyOutcome:
 
 
 def run_study(
-    scenarios: Sequence[Scenario | str | os.PathLike],
-    algorithms: Sequence[str],
-    runs: int,
+    definition: StudyDefinition,
     store: str | os.PathLike,
     *,
     workers: int | None = None,
     scheduler: str | None = None,
-    options: Mapping[str, Mapping[str, Any]] | None = None,
-    max_evals: int | None = None,
-    stall_generations: int = STALL_GENERATIONS,
-    max_generations: int = MAX_GENERATIONS,
-    stall_tolerance: float = 0.0,
     progress: Progress | None = None,
     numba_threads: int | None = 1,
     max_retries: int = MAX_RETRIES,
     retry_failed: bool = True,
     scheduler_timeout: float = SCHEDULER_TIMEOUT,
-    planners: Sequence[str] = (),
-    planner_options: Mapping[str, Mapping[str, Any]] | None = None,
-    budget: Any = None,
-    clearance: float = 0.0,
-    simplify: bool = False,
 ) -> StudyOutcome:
-    """Run every (scenario, algorithm or planner, run index) of the study not yet in `store`.
+    """Run every (scenario, algorithm or planner, run index) of `definition` (build it with
+    `StudyDefinition.build`) not yet in `store`.
 
-    `options` maps an algorithm name (or "*", for all) to its plugin options. `planners` are
-    run beside the algorithms (`algorithms` may then be empty), each run a
-    `navopt.planners.plan(scenario, name, seed=..., options=..., budget=budget,
-    clearance=clearance, simplify=simplify)` call; `planner_options` maps a planner name (or
-    "*") to its options; `budget` is a `navopt.planners.Budget`, its text ("2000" iterations,
-    "1.5s" of wall time, which is not reproducible) or None (the default iterations).
-    `workers` sizes
-    the local process pool (default os.cpu_count()); `scheduler="tcp://host:port"` uses that
-    Dask cluster instead. `progress(done, total, row)` is called after each stored run with
-    the row's columns (without the result JSON). `numba_threads` is set in every worker
+    `workers` sizes the local process pool (default os.cpu_count()); `scheduler="tcp://host:port"`
+    uses that Dask cluster instead. `progress(done, total, row)` is called after each stored run
+    with the row's columns (without the result JSON). `numba_threads` is set in every worker
     (None: numba's default; results are the same either way). A run whose worker dies is
     retried up to `max_retries` times, then stored as "failed"; with `retry_failed`, runs stored
     as failed by an earlier call are tried again.
 
-    Raises StudyError (store of another study, unreachable scheduler, bad input), ScenarioError
-    (bad scenario file) or PluginError (unknown or broken algorithm, rejected options; or
-    the same for a planner).
+    Raises StudyError (store of another study, unreachable scheduler, bad input) or PluginError
+    (unknown or broken algorithm, rejected options; or the same for a planner).
     """
     started = time.perf_counter()
-    definition = StudyDefinition.build(
-        scenarios,
-        algorithms,
-        runs,
-        options=options,
-        max_evals=max_evals,
-        stall_generations=stall_generations,
-        max_generations=max_generations,
-        stall_tolerance=stall_tolerance,
-        planners=planners,
-        planner_options=planner_options,
-        budget=budget,
-        clearance=clearance,
-        simplify=simplify,
-    )
     definition.validate_plugins()
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise StudyError(f"workers must be a positive integer, got {workers!r}")
@@ -165,14 +129,7 @@ def _task(definition: StudyDefinition, key: RunKey, numba_threads) -> dict[str, 
     }
     if task["kind"] == "planner":
         return {**task, **definition.planners[key.algorithm]}  # options, budget, clearance
-    return {
-        **task,
-        "options": definition.options[key.algorithm],
-        "max_evals": definition.max_evals,
-        "stall_generations": definition.stall_generations,
-        "max_generations": definition.max_generations,
-        "stall_tolerance": definition.stall_tolerance,
-    }
+    return {**task, "options": definition.options[key.algorithm], "stop": definition.stop.to_dict()}
 
 
 def _drive(db, definition, todo, backend, found, progress, numba_threads, max_retries):
@@ -268,35 +225,6 @@ def print_progress(done: int, total: int, row: Mapping[str, Any]) -> None:
     )
 
 
-@dataclass(frozen=True)
-class StudyPlan:
-    """A study definition by file names, ready to run: `PAPER_STUDY.run("table1.db")`."""
-
-    scenarios: tuple[str | os.PathLike | Scenario, ...]
-    algorithms: tuple[str, ...]
-    runs: int
-    options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    max_evals: int | None = None
-    stall_generations: int = STALL_GENERATIONS
-    max_generations: int = MAX_GENERATIONS
-
-    def run(self, store: str | os.PathLike, **kwargs) -> StudyOutcome:
-        """`run_study` with this plan; `kwargs` are run_study's keywords (workers, scheduler,
-        progress, ...) and may override `runs`."""
-        runs = kwargs.pop("runs", self.runs)
-        return run_study(
-            self.scenarios,
-            self.algorithms,
-            runs,
-            store,
-            options=self.options,
-            max_evals=self.max_evals,
-            stall_generations=self.stall_generations,
-            max_generations=self.max_generations,
-            **kwargs,
-        )
-
-
 def paper_scenarios() -> tuple[Path, ...]:
     """The shipped workspaces env1–env3 (package data if installed so, else the source tree)."""
     here = Path(__file__).resolve().parents[1]  # the navopt package
@@ -314,9 +242,11 @@ PAPER_OPTIONS: dict[str, dict[str, Any]] = {
     "sa": {"pop_size": 50, "cooling": 0.9},
     "hgsa": {"pop_size": 50, "crossover_rate": 0.8, "mutation_rate": 0.02, "cooling": 0.9},
 }
-PAPER_STUDY = StudyPlan(
-    scenarios=paper_scenarios(),
-    algorithms=("ga", "sa", "hgsa"),
-    runs=15,
-    options=PAPER_OPTIONS,
-)
+
+
+def paper_study(runs: int = 15) -> StudyDefinition:
+    """The paper's Table 1: env1-env3 × GA, SA, HGSA × `runs` runs, the paper's options and its
+    stop rule; `run_study(paper_study(), "table1.db")`."""
+    return StudyDefinition.build(
+        paper_scenarios(), ("ga", "sa", "hgsa"), runs, options=PAPER_OPTIONS
+    )

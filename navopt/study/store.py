@@ -217,10 +217,7 @@ class StudyStore:
             "runs": d.runs,
             "options": json.dumps(d.options, sort_keys=True),
             "planners": json.dumps(d.planners),  # in the order given: the report keeps it
-            "max_evals": d.max_evals,
-            "stall_generations": d.stall_generations,
-            "max_generations": d.max_generations,
-            "stall_tolerance": d.stall_tolerance,
+            **d.stop.to_dict(),  # max_evals, stall_generations, max_generations, stall_tolerance
             "created_at": now,
             "updated_at": now,
         }
@@ -323,15 +320,10 @@ def _differences(stored: dict[str, Any], d: StudyDefinition) -> list[str]:
     out += _named_differences(
         "algorithms", "options of", stored["algorithms"], stored["options"], d.options
     )
-    for key in (
-        "max_evals",
-        "stall_generations",
-        "max_generations",
-        "stall_tolerance",
-        "navopt_version",
-    ):
-        if stored[key] != getattr(d, key):
-            out.append(f"{key}: store has {stored[key]}, requested {getattr(d, key)}")
+    requested = {**d.stop.to_dict(), "navopt_version": d.navopt_version}
+    for key, value in requested.items():
+        if stored[key] != value:
+            out.append(f"{key}: store has {stored[key]}, requested {value}")
     return out
 
 

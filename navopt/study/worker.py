@@ -12,6 +12,7 @@ from typing import Any
 
 import numba
 
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import evaluate
 from navopt.registry import ShadowedPluginWarning
 from navopt.scenario import Scenario
@@ -47,8 +48,8 @@ def _warm_up_planner(scenario: Scenario, name: str, options: Mapping[str, Any]) 
 
 def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """Run one study task in a worker. An algorithm's task, {"kind": "algorithm", "scenario":
-    Scenario.to_dict(), "algorithm", "seed", "options", "max_evals", "stall_generations",
-    "max_generations", "stall_tolerance", "numba_threads"}, is a `navopt.solve` call; a
+    Scenario.to_dict(), "algorithm", "seed", "options", "stop" (StopRule.to_dict()),
+    "numba_threads"}, is a `navopt.solve` call; a
     planner's, {"kind": "planner", "scenario", "algorithm" (the planner's name), "seed",
     "options", "budget" (Budget.to_dict()), "clearance", "simplify", "numba_threads"}, a
     `navopt.planners.plan` call. Either returns {"status": "ok", "result": the result's
@@ -84,10 +85,7 @@ def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
                     task["algorithm"],
                     seed=task["seed"],
                     options=task["options"],
-                    max_evals=task["max_evals"],
-                    stall_generations=task["stall_generations"],
-                    max_generations=task["max_generations"],
-                    stall_tolerance=task.get("stall_tolerance", 0.0),
+                    stop=StopRule(**task["stop"]),
                 )
         return {"status": "ok", "result": result.to_dict(), "worker": worker}
     except Exception as exc:
