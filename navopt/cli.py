@@ -589,6 +589,14 @@ def _params_of(result: dict[str, Any], path: Path):
     return FieldParams.from_dict(result["params"])
 
 
+def _spec_model(result: dict, scenario) -> str:
+    """The model a result was solved with (its scenario_spec's), else the scenario's."""
+    from navopt.models import DEFAULT
+
+    spec = result.get("scenario_spec")
+    return spec.get("model", DEFAULT) if isinstance(spec, dict) else scenario.model
+
+
 @app.command("field")
 def field_map(
     scenario: ScenarioArg,
@@ -607,11 +615,13 @@ def field_map(
             raise UsageProblem("give exactly one of --params and --result")
         from navopt.solver import read_result
 
-        chosen = (
-            _params_from_text(params)
-            if params is not None
-            else _params_of(read_result(result), result)
-        )
+        if params is not None:
+            chosen = _params_from_text(params)
+        else:
+            solved = read_result(result)
+            chosen = _params_of(solved, result)
+            # The field the result's path followed: a solve's --model may override the file's.
+            spec = spec.with_model(_spec_model(solved, spec))
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
@@ -638,8 +648,8 @@ def plot_result(
         typer.echo(f"wrote {out}")
 
 
-@app.command()
-def compare(
+@app.command("compare")
+def compare_figure(
     result: ResultArg,
     params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],
     out: FigureOption,

@@ -15,6 +15,7 @@ anyone who wants a figure of their own layout.
 
 from __future__ import annotations
 
+import math
 import sys
 import warnings
 from collections.abc import Mapping, Sequence
@@ -31,6 +32,7 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
+from matplotlib.ticker import FormatStrFormatter
 
 from navopt.evaluation.judge import judge
 from navopt.evaluation.metrics import weighted_fitness
@@ -39,6 +41,7 @@ from navopt.evaluation.navigator import field as field_vectors
 from navopt.files import atomic_path
 from navopt.params import FieldParams
 from navopt.scenario import Scenario
+from navopt.study.rows import best_run, fitness_of, kind_of, ok_runs, succeeded
 
 FORMATS = ("png", "svg", "pdf")
 
@@ -825,6 +828,177 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
         ax_conv.set_title("Convergence\n" + ", ".join(facts), fontsize=11)
         ax_conv.set_box_aspect(0.8)
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# A study's figures (navopt.report writes them): plain matplotlib Figures, no pyplot
+
+
+def _panels(n: int, size=(4.6, 4.2)) -> tuple[Figure, list]:
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig = Figure(figsize=(size[0] * cols, size[1] * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel().tolist()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n]
+
+
+def boxplot_figure(
+    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
+) -> Figure:
+    """Fitness of the ok runs per algorithm, one panel per scenario, runs as dots."""
+    fig, axes = _panels(len(scenarios))
+    rng = np.random.default_rng(0)  # jitter of the dots only
+    for ax, scenario in zip(axes, scenarios, strict=True):
+        data = [fitness_of(ok_runs(rows, scenario, a)) for a in algorithms]
+        present = [k for k, d in enumerate(data) if len(d)]
+        if present:
+            ax.boxplot(
+                [data[k] for k in present],
+                positions=[k + 1 for k in present],
+                widths=0.55,
+                showmeans=True,
+                medianprops={"color": "black"},
+                meanprops={"marker": "^", "markerfacecolor": "white", "markeredgecolor": "black"},
+            )
+        for k, d in enumerate(data):
+            ax.scatter(
+                k + 1 + rng.uniform(-0.12, 0.12, len(d)),
+                d,
+                s=14,
+                color=series_color(k),
+                alpha=0.75,
+                zorder=3,
+            )
+        ax.set_xticks(range(1, len(algorithms) + 1), [a.upper() for a in algorithms])
+        ax.set_title(f"{scenario} ({sum(map(len, data))} runs)")
+        ax.set_ylabel("fitness (eq. 12, lower is better)")
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle("Fitness of each run per algorithm (box: quartiles, line: median, △: mean)")
+    return fig
+
+
+def study_convergence_figure(
+    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
+) -> Figure:
+    """Mean best-so-far fitness against evaluations with a quartile band, per algorithm (as
+    `navopt.plot.convergence_figure`); one panel per scenario. `rows` carry their parsed result
+    (`with_result=True`)."""
+    fig, axes = _panels(len(scenarios), size=(5.2, 4.2))
+    for ax, scenario in zip(axes, scenarios, strict=True):
+        runs = {
+            algo.upper(): [r["result"].get("history") or [] for r in ok_runs(rows, scenario, algo)]
+            for algo in algorithms
+        }
+        draw_convergence(
+            ax,
+            {name: histories for name, histories in runs.items() if histories},
+            ylabel="best fitness so far (log scale)",
+        )
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
+        ax.tick_params(axis="y", which="minor", labelsize=7.5)
+        ax.set_title(scenario)
+    fig.suptitle("Convergence: best fitness found so far")
+    return fig
+
+
+def _path_of(run: Mapping[str, Any]) -> np.ndarray:
+    return np.asarray(run["result"]["path"], dtype=float)
+
+
+def _headline(run: Mapping[str, Any]) -> str:
+    """What a best run scored: an algorithm its fitness, a planner its length ratio."""
+    if run.get("kind", "algorithm") == "planner":
+        return f"length ratio {shown(run['result'].get('length_ratio'), '.3f')}"
+    return f"f* = {run['fitness']:.3f}"
+
+
+def best_paths_figure(
+    rows: Sequence[Mapping[str, Any]],
+    scenarios: Mapping[str, Scenario],
+    algorithms: Sequence[str],
+) -> Figure:
+    """The path of each algorithm's and planner's best run (columns) in each scenario (rows):
+    an algorithm's least-fitness run, a planner's shortest successful one."""
+    names = list(scenarios)
+    n_rows, n_cols = len(names), len(algorithms)
+    fig = Figure(figsize=(4.3 * n_cols, 4.3 * n_rows + 0.5), layout="constrained")
+    axes = fig.subplots(n_rows, n_cols, squeeze=False)
+    for i, name in enumerate(names):
+        scenario = scenarios[name]
+        for j, algo in enumerate(algorithms):
+            ax = axes[i, j]
+            best = best_run(ok_runs(rows, name, algo), kind_of(rows, algo))
+            draw_workspace(ax, scenario)
+            if best is None:
+                ax.set_title(f"{name} / {algo.upper()}: no run to show")
+                continue
+            drawn = draw_path(ax, scenario, _path_of(best), color=series_color(j), markers=False)
+            steps = scenario.max_steps if best.get("kind", "algorithm") == "algorithm" else None
+            ax.set_title(
+                f"{name} / {algo.upper()}: {_headline(best)}\n"
+                f"run {best['run']} (seed {best['seed']})\n{outcome(drawn, steps)}",
+                fontsize=9.5,
+            )
+    fig.suptitle("Best path of each algorithm and planner per scenario")
+    return fig
+
+
+def overlay_figure(
+    rows: Sequence[Mapping[str, Any]],
+    scenarios: Mapping[str, Scenario],
+    names: Sequence[str],
+) -> Figure:
+    """Each scenario's best paths (as in `best_paths_figure`) overlaid in one panel, one colour
+    per algorithm or planner, the legend naming each with its length ratio and d_min."""
+    fig, axes = _panels(len(scenarios), size=(5.4, 5.6))
+    for ax, (scenario_name, scenario) in zip(axes, scenarios.items(), strict=True):
+        best = {n: best_run(ok_runs(rows, scenario_name, n), kind_of(rows, n)) for n in names}
+        paths = [_path_of(run) for run in best.values() if run is not None]
+        draw_workspace(ax, scenario, extent=np.vstack(paths) if paths else None)
+        for k, (name, run) in enumerate(best.items()):
+            if run is None:
+                ax.plot([], [], color=series_color(k), label=f"{name}: no successful run")
+                continue
+            result = run["result"]
+            label = (
+                f"{name}: ratio {shown(result.get('length_ratio'), '.3f')}, "
+                f"$d_{{min}}$ {shown(result['metrics'].get('d_min'), '.3f')}"
+            )
+            if not succeeded(run):
+                label += " (failed)"
+            draw_path(
+                ax,
+                scenario,
+                _path_of(run),
+                label=label,
+                color=series_color(k),
+                markers=False,
+                mark_nearest=False,
+            )
+        ax.legend(
+            loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, fontsize=8, frameon=False
+        )
+        ax.set_title(scenario_name)
+    fig.suptitle(
+        "Best path of each algorithm and planner (ratio: length over the clearance-0 optimum)"
+    )
+    return fig
+
+
+def series_color(k: int) -> str:
+    """The k-th series colour, cycling."""
+    return SERIES_COLORS[k % len(SERIES_COLORS)]
+
+
+def shown(value, spec: str) -> str:
+    """`value` in `spec`, or a dash where there is none (None, inf, nan)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return format(value, spec)
 
 
 def figure_format(path: str | FilePath) -> str:

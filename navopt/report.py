@@ -12,7 +12,7 @@ writes, each atomically (a temporary file beside it, then os.replace):
   published Table 1 values beside ours for reference (not comparable: see `PAPER_NOTE`);
 - `comparison.csv`, and a second table in `table.md`: per scenario, algorithm and planner the
   success rate, the median length ratios, d_min, mean clearance and smoothness of the successful
-  paths, the time of one query, and for algorithms the time of the tuning run (`compare`);
+  paths, the time of one query, and for algorithms the time of the tuning run (`side_by_side`);
 - `boxplot.png`: fitness per algorithm, one panel per scenario;
 - `convergence.png`: best fitness so far against evaluations, the mean over runs with a band from
   the first to the third quartile per algorithm, one panel per scenario;
@@ -38,22 +38,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
-from matplotlib.ticker import FormatStrFormatter
 from scipy.stats import mannwhitneyu
 
 from navopt.evaluation.navigator import navigate
 from navopt.files import write_text
 from navopt.params import FieldParams
 from navopt.plot import (
-    SERIES_COLORS,
-    draw_convergence,
-    draw_path,
-    draw_workspace,
-    outcome,
+    best_paths_figure,
+    boxplot_figure,
+    overlay_figure,
     save,
+    shown,
+    study_convergence_figure,
 )
 from navopt.scenario import Scenario
+from navopt.study.rows import best_run, fitness_of, ok_runs, succeeded
 from navopt.study.store import StudyStore
 
 # Zou & Zhu, Table 1: f* (best fitness over 15 runs) and t_ave (mean CPU time, in minutes).
@@ -143,11 +142,11 @@ def summarise(
         by_cell.setdefault((r["scenario"], r["algorithm"]), []).append(r)
     out = []
     for scenario in scenarios:
-        ref_fit = _fitness(by_cell.get((scenario, reference), []))
+        ref_fit = fitness_of(by_cell.get((scenario, reference), []))
         for algo in algorithms:
             cell = by_cell.get((scenario, algo), [])
             ok = [r for r in cell if r["status"] == "ok"]
-            fit = _fitness(cell)
+            fit = fitness_of(cell)
             p = None
             if algo != reference and len(ref_fit) and len(fit):
                 p = float(mannwhitneyu(ref_fit, fit, alternative="less").pvalue)
@@ -177,7 +176,7 @@ def summarise(
     return out
 
 
-def compare(
+def side_by_side(
     rows: Sequence[Mapping[str, Any]],
     scenarios: Mapping[str, Scenario],
     kinds: Mapping[str, str],
@@ -199,10 +198,10 @@ def compare(
     out = []
     for scenario in scenarios:
         for name, kind in kinds.items():
-            ok = _ok_runs(rows, scenario, name)
+            ok = ok_runs(rows, scenario, name)
             cell = [r for r in rows if r["scenario"] == scenario and r["algorithm"] == name]
-            good = [r for r in ok if _succeeded(r)]
-            best = _best(ok, kind)
+            good = [r for r in ok if succeeded(r)]
+            best = best_run(ok, kind)
             if kind == "planner":
                 query = _median(r["time_s"] for r in ok)
             else:
@@ -242,22 +241,6 @@ def length_ratio_at_equal_clearance(result: Mapping[str, Any]) -> float | None:
     return ratio
 
 
-def _kind_of(rows, name: str) -> str:
-    return next((r.get("kind", "algorithm") for r in rows if r["algorithm"] == name), "algorithm")
-
-
-def _succeeded(row: Mapping[str, Any]) -> bool:
-    return bool(row["reached"]) and not row["collision"]
-
-
-def _best(ok: Sequence[Mapping[str, Any]], kind: str) -> Mapping[str, Any] | None:
-    """An algorithm's best run: least fitness. A planner's: its shortest successful path."""
-    if kind == "planner":
-        ok = [r for r in ok if _succeeded(r)]
-        return min(ok, key=lambda r: r["metric_length"], default=None)
-    return min(ok, key=lambda r: r["fitness"], default=None)
-
-
 def _query_time(scenario: Scenario, run: Mapping[str, Any], repeats: int) -> float:
     """Median wall time of one navigation with a run's tuned parameters (after one untimed call
     that loads the compiled kernel)."""
@@ -269,22 +252,6 @@ def _query_time(scenario: Scenario, run: Mapping[str, Any], repeats: int) -> flo
         navigate(scenario, params)
         times.append(time.perf_counter() - started)
     return float(np.median(times))
-
-
-def _ok_runs(rows, scenario: str, algorithm: str) -> list[Mapping[str, Any]]:
-    return [
-        r
-        for r in rows
-        if r["scenario"] == scenario and r["algorithm"] == algorithm and r["status"] == "ok"
-    ]
-
-
-def _color(k: int) -> str:
-    return SERIES_COLORS[k % len(SERIES_COLORS)]
-
-
-def _fitness(cell) -> np.ndarray:
-    return np.array([r["fitness"] for r in cell if r["status"] == "ok"], dtype=float)
 
 
 def _mean(values) -> float | None:
@@ -305,12 +272,6 @@ def table_csv(summary: Sequence[Mapping[str, Any]], columns: Sequence[str] = CSV
     for row in summary:
         writer.writerow({k: "" if row[k] is None else row[k] for k in columns})
     return buf.getvalue()
-
-
-def _fmt(value, spec: str) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "–"
-    return format(value, spec)
 
 
 def _p(value) -> str:
@@ -360,10 +321,10 @@ def table_markdown(
     for r in summary:
         lines.append(
             f"| {r['scenario']} | {r['algorithm']} | {r['runs']} | {r['failed']} "
-            f"| {_fmt(r['best'], '.4f')} | {_fmt(r['mean'], '.4f')} | {_fmt(r['std'], '.4f')} "
-            f"| {_fmt(r['t_ave_s'], '.3f')} | {_fmt(r['evaluations_mean'], '.0f')} "
-            f"| {_fmt(r['success_rate'], '.0%')} | {_p(r['p_reference_lower'])} "
-            f"| {_fmt(r['paper_best'], '.4f')} | {_fmt(r['paper_t_ave_min'], '.4f')} |"
+            f"| {shown(r['best'], '.4f')} | {shown(r['mean'], '.4f')} | {shown(r['std'], '.4f')} "
+            f"| {shown(r['t_ave_s'], '.3f')} | {shown(r['evaluations_mean'], '.0f')} "
+            f"| {shown(r['success_rate'], '.0%')} | {_p(r['p_reference_lower'])} "
+            f"| {shown(r['paper_best'], '.4f')} | {shown(r['paper_t_ave_min'], '.4f')} |"
         )
     lines += [
         "",
@@ -385,7 +346,7 @@ def table_markdown(
 def comparison_markdown(
     comparison: Sequence[Mapping[str, Any]], study: Mapping[str, Any] | None = None
 ) -> str:
-    """The side-by-side table of `compare`, as a section of table.md."""
+    """The side-by-side table of `side_by_side`, as a section of table.md."""
     lines = ["## Algorithms and planners side by side", ""]
     if study and study.get("planners"):
         lines += [
@@ -407,12 +368,13 @@ def comparison_markdown(
     for r in comparison:
         lines.append(
             f"| {r['scenario']} | {r['algorithm']} | {r['kind']} | {r['runs']} | {r['failed']} "
-            f"| {_fmt(r['success_rate'], '.0%')} | {_fmt(r['length_ratio_median'], '.3f')} "
-            f"| {_fmt(r['length_ratio_same_clearance_median'], '.3f')} "
-            f"| {_fmt(r['d_min_median'], '.3f')} | {_fmt(r['mean_clearance_median'], '.3f')} "
-            f"| {_fmt(r['angle_over_length_median'], '.3f')} | {_fmt(r['max_turn_median'], '.3f')} "
-            f"| {_fmt(r['cusps_median'], '.0f')} | {_fmt(r['query_s'], '.2e')} "
-            f"| {_fmt(r['tuning_s'], '.3f')} |"
+            f"| {shown(r['success_rate'], '.0%')} | {shown(r['length_ratio_median'], '.3f')} "
+            f"| {shown(r['length_ratio_same_clearance_median'], '.3f')} "
+            f"| {shown(r['d_min_median'], '.3f')} | {shown(r['mean_clearance_median'], '.3f')} "
+            f"| {shown(r['angle_over_length_median'], '.3f')} "
+            f"| {shown(r['max_turn_median'], '.3f')} "
+            f"| {shown(r['cusps_median'], '.0f')} | {shown(r['query_s'], '.2e')} "
+            f"| {shown(r['tuning_s'], '.3f')} |"
         )
     lines += [
         "",
@@ -441,165 +403,6 @@ def _options_text(options: Mapping[str, Any]) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# Figures (plain matplotlib Figures, no pyplot)
-
-
-def _panels(n: int, size=(4.6, 4.2)) -> tuple[Figure, list]:
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig = Figure(figsize=(size[0] * cols, size[1] * rows + 0.6), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False).ravel().tolist()
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    return fig, axes[:n]
-
-
-def boxplot_figure(
-    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
-) -> Figure:
-    """Fitness of the ok runs per algorithm, one panel per scenario, runs as dots."""
-    fig, axes = _panels(len(scenarios))
-    rng = np.random.default_rng(0)  # jitter of the dots only
-    for ax, scenario in zip(axes, scenarios, strict=True):
-        data = [_fitness(_ok_runs(rows, scenario, a)) for a in algorithms]
-        present = [k for k, d in enumerate(data) if len(d)]
-        if present:
-            ax.boxplot(
-                [data[k] for k in present],
-                positions=[k + 1 for k in present],
-                widths=0.55,
-                showmeans=True,
-                medianprops={"color": "black"},
-                meanprops={"marker": "^", "markerfacecolor": "white", "markeredgecolor": "black"},
-            )
-        for k, d in enumerate(data):
-            ax.scatter(
-                k + 1 + rng.uniform(-0.12, 0.12, len(d)),
-                d,
-                s=14,
-                color=_color(k),
-                alpha=0.75,
-                zorder=3,
-            )
-        ax.set_xticks(range(1, len(algorithms) + 1), [a.upper() for a in algorithms])
-        ax.set_title(f"{scenario} ({sum(map(len, data))} runs)")
-        ax.set_ylabel("fitness (eq. 12, lower is better)")
-        ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle("Fitness of each run per algorithm (box: quartiles, line: median, △: mean)")
-    return fig
-
-
-def convergence_figure(
-    rows: Sequence[Mapping[str, Any]], scenarios: Sequence[str], algorithms: Sequence[str]
-) -> Figure:
-    """Mean best-so-far fitness against evaluations with a quartile band, per algorithm (as
-    `navopt.plot.convergence_figure`); one panel per scenario. `rows` carry their parsed result
-    (`with_result=True`)."""
-    fig, axes = _panels(len(scenarios), size=(5.2, 4.2))
-    for ax, scenario in zip(axes, scenarios, strict=True):
-        runs = {
-            algo.upper(): [r["result"].get("history") or [] for r in _ok_runs(rows, scenario, algo)]
-            for algo in algorithms
-        }
-        draw_convergence(
-            ax,
-            {name: histories for name, histories in runs.items() if histories},
-            ylabel="best fitness so far (log scale)",
-        )
-        ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
-        ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
-        ax.tick_params(axis="y", which="minor", labelsize=7.5)
-        ax.set_title(scenario)
-    fig.suptitle("Convergence: best fitness found so far")
-    return fig
-
-
-def _path_of(run: Mapping[str, Any]) -> np.ndarray:
-    return np.asarray(run["result"]["path"], dtype=float)
-
-
-def _headline(run: Mapping[str, Any]) -> str:
-    """What a best run scored: an algorithm its fitness, a planner its length ratio."""
-    if run.get("kind", "algorithm") == "planner":
-        return f"length ratio {_fmt(run['result'].get('length_ratio'), '.3f')}"
-    return f"f* = {run['fitness']:.3f}"
-
-
-def best_paths_figure(
-    rows: Sequence[Mapping[str, Any]],
-    scenarios: Mapping[str, Scenario],
-    algorithms: Sequence[str],
-) -> Figure:
-    """The path of each algorithm's and planner's best run (columns) in each scenario (rows):
-    an algorithm's least-fitness run, a planner's shortest successful one."""
-    names = list(scenarios)
-    n_rows, n_cols = len(names), len(algorithms)
-    fig = Figure(figsize=(4.3 * n_cols, 4.3 * n_rows + 0.5), layout="constrained")
-    axes = fig.subplots(n_rows, n_cols, squeeze=False)
-    for i, name in enumerate(names):
-        scenario = scenarios[name]
-        for j, algo in enumerate(algorithms):
-            ax = axes[i, j]
-            best = _best(_ok_runs(rows, name, algo), _kind_of(rows, algo))
-            draw_workspace(ax, scenario)
-            if best is None:
-                ax.set_title(f"{name} / {algo.upper()}: no run to show")
-                continue
-            drawn = draw_path(ax, scenario, _path_of(best), color=_color(j), markers=False)
-            steps = scenario.max_steps if best.get("kind", "algorithm") == "algorithm" else None
-            ax.set_title(
-                f"{name} / {algo.upper()}: {_headline(best)}\n"
-                f"run {best['run']} (seed {best['seed']})\n{outcome(drawn, steps)}",
-                fontsize=9.5,
-            )
-    fig.suptitle("Best path of each algorithm and planner per scenario")
-    return fig
-
-
-def overlay_figure(
-    rows: Sequence[Mapping[str, Any]],
-    scenarios: Mapping[str, Scenario],
-    names: Sequence[str],
-) -> Figure:
-    """Each scenario's best paths (as in `best_paths_figure`) overlaid in one panel, one colour
-    per algorithm or planner, the legend naming each with its length ratio and d_min."""
-    fig, axes = _panels(len(scenarios), size=(5.4, 5.6))
-    for ax, (scenario_name, scenario) in zip(axes, scenarios.items(), strict=True):
-        best = {n: _best(_ok_runs(rows, scenario_name, n), _kind_of(rows, n)) for n in names}
-        paths = [_path_of(run) for run in best.values() if run is not None]
-        draw_workspace(ax, scenario, extent=np.vstack(paths) if paths else None)
-        for k, (name, run) in enumerate(best.items()):
-            if run is None:
-                ax.plot([], [], color=_color(k), label=f"{name}: no successful run")
-                continue
-            result = run["result"]
-            label = (
-                f"{name}: ratio {_fmt(result.get('length_ratio'), '.3f')}, "
-                f"$d_{{min}}$ {_fmt(result['metrics'].get('d_min'), '.3f')}"
-            )
-            if not _succeeded(run):
-                label += " (failed)"
-            draw_path(
-                ax,
-                scenario,
-                _path_of(run),
-                label=label,
-                color=_color(k),
-                markers=False,
-                mark_nearest=False,
-            )
-        ax.legend(
-            loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, fontsize=8, frameon=False
-        )
-        ax.set_title(scenario_name)
-    fig.suptitle(
-        "Best path of each algorithm and planner (ratio: length over the clearance-0 optimum)"
-    )
-    return fig
-
-
-# --------------------------------------------------------------------------------------------
 
 
 def write_report(
@@ -623,7 +426,7 @@ def write_report(
     algorithms = list(study["algorithms"])
     names = [*algorithms, *study["planners"]]
     summary = summarise(rows, scenarios=scenario_names, algorithms=algorithms, reference=reference)
-    comparison = compare(
+    comparison = side_by_side(
         rows,
         scenarios,
         {name: "planner" if name in study["planners"] else "algorithm" for name in names},
@@ -651,7 +454,9 @@ def write_report(
         if algorithms:
             makers = {
                 "boxplot.png": lambda: boxplot_figure(rows, scenario_names, algorithms),
-                "convergence.png": lambda: convergence_figure(rows, scenario_names, algorithms),
+                "convergence.png": lambda: study_convergence_figure(
+                    rows, scenario_names, algorithms
+                ),
                 **makers,
             }
         for name, make in makers.items():

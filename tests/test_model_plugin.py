@@ -195,3 +195,31 @@ def test_navopt_field_draws_the_scenarios_own_model():
     assert np.mean(guided > np.cos(np.radians(20))) > 0.9
     assert np.mean(paper > np.cos(np.radians(20))) < np.mean(guided > np.cos(np.radians(20)))
     assert np.mean(paper < 0.5) > 0.1
+
+
+def test_navopt_field_follows_the_model_a_result_was_solved_with(tmp_path, monkeypatch):
+    """`solve --model paper` on the guided maze, then `field --result`: the field drawn is the
+    paper's, the one that result's path followed."""
+    from typer.testing import CliRunner
+
+    import navopt.plot
+    from navopt.cli import app
+
+    maze = str(SCENARIO_DIR / "maze.json")
+    out = tmp_path / "r.json"
+    runner = CliRunner()
+    solved = runner.invoke(
+        app, ["solve", maze, "--algo", "sa", "--max-evals", "60", "--model", "paper", "--out",
+              str(out)]
+    )  # fmt: skip
+    assert solved.exit_code == 0, solved.output
+    drawn = []
+    real = navopt.plot.field_figure
+    monkeypatch.setattr(navopt.plot, "field_figure", lambda s, p: drawn.append(s) or real(s, p))
+    for args, model in (
+        (["--result", str(out)], "paper"),
+        (["--params", "1,1,1,1,0.5,2,0.5"], "guided"),
+    ):
+        done = runner.invoke(app, ["field", maze, *args, "--plot", str(tmp_path / "f.png")])
+        assert done.exit_code == 0, done.output
+        assert drawn[-1].model == model

@@ -10,12 +10,8 @@ import numpy as np
 import pytest
 
 from navopt.params import PARAM_NAMES
-from navopt.report import (
-    compare,
-    length_ratio_at_equal_clearance,
-    overlay_figure,
-    write_report,
-)
+from navopt.plot import overlay_figure
+from navopt.report import length_ratio_at_equal_clearance, side_by_side, write_report
 from navopt.scenario import Scenario
 from navopt.study import StudyDefinition, StudyStore, run_study
 
@@ -77,7 +73,7 @@ def test_compare_counts_successes_and_takes_medians_over_successful_paths():
         run_row("none", "planner", 0, reached=False, ratio=None, same=None),
     ]
     kinds = {"a": "algorithm", "p": "planner", "none": "planner"}
-    side = {r["algorithm"]: r for r in compare(rows, {"env1": scenario}, kinds)}
+    side = {r["algorithm"]: r for r in side_by_side(rows, {"env1": scenario}, kinds)}
     p, a, none = side["p"], side["a"], side["none"]
     assert (p["kind"], p["runs"], p["failed"]) == ("planner", 3, 1)
     assert p["success_rate"] == pytest.approx(2 / 3)

@@ -678,7 +678,7 @@ def test_report_files_and_table(reference, tmp_path):
 def test_the_box_plot_legend_names_the_mean_marker_it_draws():
     from matplotlib.colors import to_rgba
 
-    from navopt.report import boxplot_figure
+    from navopt.plot import boxplot_figure
 
     rows = [
         {"scenario": "s", "algorithm": a, "status": "ok", "fitness": f}
