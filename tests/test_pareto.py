@@ -28,7 +28,7 @@ from navopt.pareto import (
 from navopt.registry import PluginError
 
 ENV2 = Path(__file__).resolve().parents[1] / "scenarios" / "env2.json"
-SMALL = {"pop_size": 20, "max_evals": 600}
+SMALL = {"pop_size": 20, "stop": StopRule(max_evals=600)}
 
 
 @pytest.fixture(scope="module")
