@@ -1,10 +1,18 @@
-"""Atomic file output: a result, a report or a figure is either wholly written or not at all."""
+"""Atomic file output: a result, a report or a figure is either wholly written or not at all.
+
+Only a regular file is ever replaced. A character device (/dev/null, a terminal) or a FIFO given
+as an output is written in place; anything else that is not a regular file is refused. The
+temporary file beside a target is named `.NAME.PID.XXXXXXXX.SUFFIX`, so that one left by a killed
+writer is recognised, and removed, by the next write to that target.
+"""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Iterator
@@ -12,20 +20,125 @@ from contextlib import contextmanager
 from pathlib import Path
 
 
+class OutputError(ValueError):
+    """An output path that navopt cannot or must not write (bad input, exit status 2)."""
+
+
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path`, on error it is
-    removed and `path` is left as it was."""
+    removed and `path` is left as it was. A device or FIFO is yielded itself, written in place."""
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix)
-    os.close(fd)
+    if _written_in_place(target):
+        with _open_for_writing(target):
+            yield target
+        return
+    _remove_stale_temporaries(target)
+    tmp = _temporary(target)
     try:
-        yield Path(tmp)
+        yield tmp
         os.chmod(tmp, _file_mode(target))  # mkstemp makes 0600; outputs are for sharing
         os.replace(tmp, target)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def check_output(path: str | Path) -> None:
+    """Raise OutputError unless `path` can be written: a regular file or a new one in a
+    writable directory (probed by creating a file there), a character device or a FIFO."""
+    target = Path(path)
+    if _written_in_place(target):
+        return
+    if not target.parent.is_dir():
+        raise OutputError(f"{target}: directory {target.parent} does not exist")
+    _temporary(target).unlink()
+
+
+def check_output_dir(path: str | Path) -> None:
+    """Raise OutputError unless `path` is, or can be made, a directory navopt can write in."""
+    folder = Path(path)
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"{folder}: {existing} exists and is not a directory")
+    _temporary(existing / "probe", shown=folder).unlink()
+
+
+def _written_in_place(target: Path) -> bool:
+    """True for a character device or a FIFO; raises OutputError for anything else that
+    exists and is not a regular file (a directory, a socket, a block device)."""
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return False
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot be written ({exc.strerror})") from None
+    if stat.S_ISREG(mode):
+        return False
+    if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+        return True
+    kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file, device or FIFO"
+    raise OutputError(f"{target}: is {kind}; refusing to replace it")
+
+
+@contextmanager
+def _open_for_writing(target: Path) -> Iterator[None]:
+    """Hold `target` open for writing while the caller writes it: a FIFO with no reader is
+    refused at once (opening it blocking would hang), and a reader that is there does not see
+    the end of its stream between this open and the caller's."""
+    try:
+        fd = os.open(target, os.O_WRONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:
+            raise OutputError(f"{target}: a FIFO with no reader") from None
+        raise OutputError(f"{target}: cannot be written ({exc.strerror})") from None
+    try:
+        yield
+    finally:
+        os.close(fd)
+
+
+def _temporary(target: Path, shown: Path | None = None) -> Path:
+    """A new empty file beside `target`, named for the pid of this process; an error names
+    `shown` (default: `target`)."""
+    try:
+        fd, tmp = tempfile.mkstemp(
+            dir=target.parent, prefix=f".{target.name}.{os.getpid()}.", suffix=target.suffix
+        )
+    except OSError as exc:
+        raise OutputError(
+            f"{shown or target}: cannot write in {target.parent} ({exc.strerror})"
+        ) from None
+    os.close(fd)
+    return Path(tmp)
+
+
+def _remove_stale_temporaries(target: Path) -> None:
+    """Remove the temporaries of `target` that writers since killed left behind; never one
+    of a process still alive (it may be writing it now)."""
+    pattern = re.compile(
+        rf"\.{re.escape(target.name)}\.(\d+)\.[a-z0-9_]{{8}}{re.escape(target.suffix)}"
+    )
+    try:
+        names = os.listdir(target.parent)
+    except OSError:
+        return
+    for name in names:
+        match = pattern.fullmatch(name)
+        if match and not _alive(int(match[1])):
+            (target.parent / name).unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):  # no such process; no pid is that large
+        return False
+    except PermissionError:  # another user's process
+        pass
+    return True
 
 
 def _file_mode(target: Path) -> int:
