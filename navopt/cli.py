@@ -22,12 +22,31 @@ from typing import Annotated, Any
 import typer
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
+from navopt.options import MAX_POPULATION
 
 app = typer.Typer(
     help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=True,
+    rich_markup_mode=None,  # plain help: rich's panels show every flag as taking a <bool>
+)
+
+# Sizes an option controls, refused above these before any work (docs/cli.md, "Limits").
+MAX_RUNS = 10_000  # study: runs per scenario and algorithm
+MAX_SEEDS = 1_000  # pareto --seeds
+MAX_WORKERS = 256  # study --workers: local processes
+MAX_GENERATIONS_LIMIT = 100_000  # --max-generations and --stall: a history entry per generation
+FRONT_FILES = ("front.json", "front.png")  # what pareto writes in --out
+# What a study's report writes in --out (navopt.report.write_report).
+REPORT_FILES = (
+    "table.md",
+    "table.csv",
+    "comparison.csv",
+    "boxplot.png",
+    "convergence.png",
+    "best_paths.png",
+    "overlay.png",
 )
 
 
@@ -36,6 +55,7 @@ class UsageProblem(ValueError):
 
 
 def _user_error_types() -> tuple[type[BaseException], ...]:
+    from navopt.files import OutputError
     from navopt.importers import MapError
     from navopt.planners import PlannerError
     from navopt.registry import PluginError
@@ -50,26 +70,41 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
         ResultError,
         StudyError,
         MapError,
+        OutputError,
         UsageProblem,
     )
 
 
 @contextmanager
 def _one_line_warnings() -> Iterator[None]:
-    """navopt's own warnings as one line on stderr in its words; others as Python shows them."""
+    """navopt's own warnings as one line on stderr in its words, at once; others (numpy's,
+    a library's) as one line each after the command succeeds, and not at all before an error
+    line, which is then the one line that matters."""
     from navopt.registry import ShadowedPluginWarning
 
-    python_way = warnings.showwarning
+    others: dict[str, None] = {}
 
     def show(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, ShadowedPluginWarning):
-            typer.echo(f"warning: {message}", err=True)
+            typer.echo(f"warning: {_printable(message)}", err=True)
         else:
-            python_way(message, category, filename, lineno, file, line)
+            others[f"warning: {category.__name__}: {_printable(message)}"] = None
 
     with warnings.catch_warnings():
         warnings.showwarning = show
-        yield
+        try:
+            yield
+        except typer.Exit as stop:
+            if stop.exit_code != 0:
+                raise
+        for text in others:
+            typer.echo(text, err=True)
+
+
+def _printable(text: object) -> str:
+    """`text` with control characters (newlines, ANSI escapes) written as escapes: a name or a
+    path from a file cannot break a line or recolour the terminal."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in str(text))
 
 
 @contextmanager
@@ -126,13 +161,18 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
 
 
 def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
-    """Refuse an output file before any work is done, rather than fail after it."""
+    """Refuse an output file before any work is done, rather than fail after it: one that is
+    not a regular file, device or FIFO, or lies in a directory that cannot be written."""
     if path is None:
         return
+    from navopt.files import OutputError, check_output
+
     if path.is_dir():
         raise UsageProblem(f"{option} {path}: is a directory")
-    if not path.parent.is_dir():
-        raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
+    try:
+        check_output(path)
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
     if figure:
         from navopt.plot import figure_format
 
@@ -143,9 +183,55 @@ def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
 
 
 def _output_dir(path: Path, option: str) -> None:
-    """Refuse an output directory that cannot be one before any work is done."""
+    """Refuse an output directory that cannot be one, or cannot be written in, before any
+    work is done."""
+    from navopt.files import OutputError, check_output_dir
+
     if path.exists() and not path.is_dir():
         raise UsageProblem(f"{option} {path}: exists and is not a directory")
+    try:
+        check_output_dir(path)
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
+
+
+def _not_inputs(inputs: list[tuple[str, Path | None]], outputs: list[tuple[str, Path | None]]):
+    """Refuse an output that is one of the command's inputs or another of its outputs (by
+    resolved path, or as the same file through another name): writing it would destroy what
+    the command reads, or what it wrote a moment before."""
+    given_inputs = [(name, path) for name, path in inputs if path is not None]
+    given_outputs = [(name, path) for name, path in outputs if path is not None]
+    for index, (option, out) in enumerate(given_outputs):
+        for name, other in given_inputs + given_outputs[:index]:
+            if _same_file(out, other):
+                raise UsageProblem(f"{option} {out}: is {name} {other}; refusing to overwrite it")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if Path(a).resolve() == Path(b).resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one does not exist (yet)
+        return False
+
+
+def _in_dir(folder: Path, names: tuple[str, ...], option: str) -> list[tuple[str, Path]]:
+    """The files a command writes in `folder`, as outputs for `_not_inputs`."""
+    return [(option, folder / name) for name in names]
+
+
+def _at_most(value: int | None, limit: int, option: str) -> None:
+    """Refuse a size above navopt's limit for it, before it costs time or memory."""
+    if value is not None and value > limit:
+        raise UsageProblem(f"{option} {value}: at most {limit} (navopt's limit, docs/cli.md)")
+
+
+def _seed(value: int, option: str = "--seed") -> int:
+    """Seeds are non-negative integers (numpy's and the study's)."""
+    if value < 0:
+        raise UsageProblem(f"{option} {value}: must be a non-negative integer")
+    return value
 
 
 def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Path | None):
@@ -248,9 +334,13 @@ def solve(
         if model is not None:
             spec = dataclasses.replace(spec, model=model.value)
         options = _parse_options(option)
+        _seed(seed)
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
-        with _progress(f"{spec.name} · {algo}") as report:
+        with _progress(_printable(f"{spec.name} · {algo}")) as report:
             result = run(
                 spec,
                 algo,
@@ -299,7 +389,7 @@ def _summary(result) -> str:
     else:
         ratio = "no ratio: not reached collision-free"
     lines = [
-        f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}",
+        _printable(f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}"),
         f"  fitness {result.fitness:.4f}   length {m['length']:.2f} ({ratio})   "
         f"rd_back {m['rd_back']}   d_min {m['d_min']:.3f}   "
         f"mean clearance {m['mean_clearance']:.3f}",
@@ -388,6 +478,8 @@ def plan(
             chosen = Budget() if budget is None else Budget.parse(budget)
         except PlannerError as exc:
             raise UsageProblem(f"--budget {exc}") from None
+        _seed(seed)
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
         result = run(
@@ -412,9 +504,12 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         else "no ratio: the path failed"
     )
     budget = ", ".join(f"{v:g} {k}" for k, v in doc["budget"].items())
-    return (
+    head = _printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
-        f"{_state(doc['reached'], doc['collision'])}\n"
+        f"{_state(doc['reached'], doc['collision'])}"
+    )
+    return (
+        f"{head}\n"
         f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
         f"mean clearance {m['mean_clearance']:.3f}\n"
         f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
@@ -493,10 +588,12 @@ def validate(scenario: ScenarioArg):
         xmin, ymin, xmax, ymax = spec.bounds
         total = (xmax - xmin) * (ymax - ymin)
         typer.echo(
-            f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
-            f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
-            f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
-            f"start {spec.start} → goal {spec.goal}"
+            _printable(
+                f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
+                f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
+                f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
+                f"start {spec.start} → goal {spec.goal}"
+            )
         )
 
 
@@ -535,15 +632,18 @@ def import_map(
         from navopt.importers import import_map as convert
 
         begin, end = _xy(start, "--start"), _xy(goal, "--goal")
+        _not_inputs([("MAP", map_file)], [("--out", out)])
         _output_file(out, "--out")
         scenario = convert(
             map_file, begin, end, name=name, tolerance=tolerance, resolution=resolution
         )
         write_json(out, scenario)
         typer.echo(
-            f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
-            f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
-            f"max_steps {scenario['max_steps']}, model {scenario['model']}"
+            _printable(
+                f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
+                f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
+                f"max_steps {scenario['max_steps']}, model {scenario['model']}"
+            )
         )
 
 
@@ -596,11 +696,12 @@ def field_map(
             if params is not None
             else _params_of(read_result(result), result)
         )
+        _not_inputs([("SCENARIO", scenario), ("--result", result)], [("--plot", plot)])
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
         save(field_figure(spec, chosen), plot)
-        typer.echo(f"wrote {plot}")
+        typer.echo(_printable(f"wrote {plot}"))
 
 
 @app.command("plot")
@@ -615,11 +716,12 @@ def plot_result(
 
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
 
         save(result_figure(data, spec), out)
-        typer.echo(f"wrote {out}")
+        typer.echo(_printable(f"wrote {out}"))
 
 
 @app.command()
@@ -637,6 +739,7 @@ def compare(
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
         poor = _params_from_text(params)
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import comparison_figure, save
 
@@ -645,7 +748,7 @@ def compare(
             spec, navigate(spec, poor).points, data["path"], params=(poor, good)
         )
         save(figure, out)
-        typer.echo(f"wrote {out}")
+        typer.echo(_printable(f"wrote {out}"))
 
 
 @app.command()
@@ -669,6 +772,12 @@ def pareto(
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
+        _seed(seed)
+        _at_most(seeds, MAX_SEEDS, "--seeds")
+        _at_most(pop_size, MAX_POPULATION, "--pop-size")
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario)], _in_dir(out, FRONT_FILES, "--out"))
         _output_dir(out, "--out")
         settings = dict(
             max_evals=max_evals,
@@ -684,12 +793,12 @@ def pareto(
             result = pareto_study(spec, range(seed, seed + seeds), **settings)
         out.mkdir(parents=True, exist_ok=True)
         document = front_to_json(result)
-        write_json(out / "front.json", document)
+        write_json(out / FRONT_FILES[0], document)
         if result.front:
             from navopt.plot import front_figure, save
 
             paths = [p.path for p in result.front]
-            save(front_figure(result.objectives, paths=paths, scenario=spec), out / "front.png")
+            save(front_figure(result.objectives, paths=paths, scenario=spec), out / FRONT_FILES[1])
         if as_json:
             typer.echo(json.dumps(document))
         else:
@@ -701,8 +810,10 @@ def pareto(
                     f"std {document['hypervolume_std']:.4g})"
                 )
             typer.echo(
-                f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
-                f"hypervolume {hv:.4g}{extra}; wrote {out / 'front.json'}"
+                _printable(
+                    f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
+                    f"hypervolume {hv:.4g}{extra}; wrote {out / FRONT_FILES[0]}"
+                )
             )
 
 
@@ -771,6 +882,14 @@ def study(
             raise UsageProblem(
                 "--planner-option, --budget, --clearance and --simplify need a --planner"
             )
+        _at_most(runs, MAX_RUNS, "--runs")
+        _at_most(workers, MAX_WORKERS, "--workers")
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs(
+            [("SCENARIO", path) for path in scenarios],
+            [("--store", store), *_in_dir(out, REPORT_FILES, "--out")],
+        )
         _output_file(store, "--store")
         _output_dir(out, "--out")
         with _study_progress() as report:
@@ -795,8 +914,8 @@ def study(
             )
         out.mkdir(parents=True, exist_ok=True)
         write_report(store, out)
-        typer.echo(outcome.summary())
-        typer.echo(f"report: {out / 'table.md'}")
+        typer.echo(_printable(outcome.summary()))
+        typer.echo(_printable(f"report: {out / REPORT_FILES[0]}"))
 
 
 @contextmanager

@@ -10,10 +10,18 @@ from __future__ import annotations
 
 from numbers import Integral, Real
 
+# The largest population an option may ask for: a generation evaluates every member, so a
+# larger one would take hours per generation or run out of memory before the first.
+MAX_POPULATION = 10_000
+# The most Metropolis moves (or restarts) per individual and generation, for the same reason.
+MAX_MOVES = 1_000
 
-def integer(name: str, value, *, least: int | None = None, optional: bool = False):
-    """`value` if it is an integer (not a bool, not 4.0) and at least `least`; None passes when
-    `optional`."""
+
+def integer(
+    name: str, value, *, least: int | None = None, most: int | None = None, optional: bool = False
+):
+    """`value` if it is an integer (not a bool, not 4.0) of at least `least` and at most `most`
+    (navopt's limit on a size); None passes when `optional`."""
     if optional and value is None:
         return value
     if (
@@ -23,6 +31,8 @@ def integer(name: str, value, *, least: int | None = None, optional: bool = Fals
     ):
         expected = "an integer" + (f" >= {least}" if least is not None else "")
         raise ValueError(f"{name} must be {_or_null(expected, optional)}, got {value!r}")
+    if most is not None and value > most:
+        raise ValueError(f"{name} must be at most {most} (navopt's limit), got {value!r}")
     return value
 
 

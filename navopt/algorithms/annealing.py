@@ -20,7 +20,7 @@ import numpy as np
 from pymoo.core.algorithm import Algorithm
 from pymoo.core.population import Population
 
-from navopt.options import integer, number
+from navopt.options import MAX_MOVES, MAX_POPULATION, integer, number
 
 
 class BinaryEncoding:
@@ -87,8 +87,9 @@ class BinaryAnnealingGA(Algorithm):
         **kwargs,
     ):
         super().__init__(**kwargs)
-        for name, value in (("pop_size", pop_size), ("bits", bits), ("sa_moves", sa_moves)):
-            integer(name, value)
+        integer("pop_size", pop_size, most=MAX_POPULATION)
+        integer("bits", bits)
+        integer("sa_moves", sa_moves, most=MAX_MOVES)
         for name, value in (
             ("crossover_rate", crossover_rate),
             ("mutation_rate", mutation_rate),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from navopt.algorithms.annealing import BinaryAnnealingGA
 from navopt.algorithms.nsga2 import ArrayNSGA2
-from navopt.options import integer
+from navopt.options import MAX_POPULATION, integer
 from navopt.registry import plugin
 
 
@@ -58,4 +58,4 @@ def hgsa(
 
 @plugin(multi_objective=True, description="pymoo's NSGA-II on length, smoothness and safety")
 def nsga2(*, pop_size=50):
-    return ArrayNSGA2(pop_size=integer("pop_size", pop_size, least=1))
+    return ArrayNSGA2(pop_size=integer("pop_size", pop_size, least=1, most=MAX_POPULATION))

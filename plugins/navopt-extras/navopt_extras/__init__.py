@@ -12,13 +12,13 @@ from pymoo.algorithms.soo.nonconvex.cmaes import CMAES
 from pymoo.algorithms.soo.nonconvex.de import DE
 from pymoo.algorithms.soo.nonconvex.pso import PSO
 
-from navopt.options import integer, number, text
+from navopt.options import MAX_MOVES, MAX_POPULATION, integer, number, text
 from navopt.registry import plugin
 
 
 @plugin(description="pymoo's differential evolution (DE/rand/1/bin by default)")
 def de(*, pop_size=50, variant="DE/rand/1/bin", CR=0.9, F=0.8):  # noqa: N803 (pymoo's names)
-    integer("pop_size", pop_size, least=4)
+    integer("pop_size", pop_size, least=4, most=MAX_POPULATION)
     number("CR", CR)
     number("F", F)
     if text("variant", variant).count("/") != 3:
@@ -37,8 +37,8 @@ class SeededCMAES(CMAES):
 
 @plugin(description="pymoo's CMA-ES (cma package) on bounds normalised to [0, 1]")
 def cmaes(*, pop_size=None, sigma=0.25, restarts=0):
-    integer("pop_size", pop_size, least=2, optional=True)
-    integer("restarts", restarts, least=0)
+    integer("pop_size", pop_size, least=2, most=MAX_POPULATION, optional=True)
+    integer("restarts", restarts, least=0, most=MAX_MOVES)
     if not 0 < number("sigma", sigma) <= 1:
         raise ValueError(f"sigma must be in (0, 1], got {sigma!r}")
     return SeededCMAES(pop_size=pop_size, sigma=sigma, restarts=restarts)
@@ -46,7 +46,7 @@ def cmaes(*, pop_size=None, sigma=0.25, restarts=0):
 
 def pso(*, pop_size=50, w=0.9, c1=2.0, c2=2.0):
     """pymoo's particle swarm optimisation (adaptive inertia and acceleration)"""
-    integer("pop_size", pop_size, least=2)
+    integer("pop_size", pop_size, least=2, most=MAX_POPULATION)
     for name, value in (("w", w), ("c1", c1), ("c2", c2)):
         number(name, value)
     return PSO(pop_size=pop_size, w=w, c1=c1, c2=c2)
