@@ -11,6 +11,7 @@ import json
 import math
 import os
 import sqlite3
+import stat
 from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path
@@ -58,6 +59,10 @@ RUN_COLUMNS: tuple[tuple[str, str], ...] = (
 )
 COLUMN_NAMES = tuple(name for name, _ in RUN_COLUMNS)
 KEY_COLUMNS = ("scenario", "algorithm", "run")
+# Columns that hold numbers; SQLite would keep a string stored in one as it is.
+NUMERIC_COLUMNS = tuple(n for n, kind in RUN_COLUMNS if kind.split()[0] in ("REAL", "INTEGER"))
+NAVOPT_TABLES = {"study", "runs"}
+SQLITE_HEADER = b"SQLite format 3\x00"
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS study (
@@ -117,6 +122,14 @@ class StudyStore:
 
     # -- opening -------------------------------------------------------------------------------
 
+    @contextlib.contextmanager
+    def _damage_is_bad_input(self):
+        """A damaged file (a corrupted page, a truncated store) is the user's, not navopt's."""
+        try:
+            yield
+        except sqlite3.DatabaseError as exc:
+            raise StudyError(f"{self.path}: damaged study store (SQLite: {exc})") from None
+
     @staticmethod
     def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
         target = f"{path.resolve().as_uri()}?mode=ro" if readonly else path
@@ -138,7 +151,9 @@ class StudyStore:
             raise StudyError(f"{path}: no such study store")
         conn = cls._connect(path, readonly=True)
         store = cls(path, conn)
-        if store._study_row() is None:
+        with store._damage_is_bad_input():
+            stored = store._study_row()
+        if stored is None:
             conn.close()
             raise StudyError(f"{path}: not a navopt study store (no study table)")
         return store
@@ -150,39 +165,43 @@ class StudyStore:
         path = Path(path)
         if not path.parent.exists():
             raise StudyError(f"{path}: folder {path.parent} does not exist")
+        _refuse_foreign(path)
         lock = _lock_store(path)
         try:
             conn = cls._connect(path, readonly=False)
             store = cls(path, conn, lock)
-            stored = store._study_row()
-            if stored is None:
-                tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
-                if tables - {"study", "runs"}:
-                    raise StudyError(f"{path}: an SQLite file that is not a navopt study store")
-                conn.executescript(_SCHEMA)
-                store._write_definition(definition)
-            else:
-                differences = _differences(stored, definition)
-                if differences:
-                    raise StudyError(
-                        f"{path} holds a different study; refusing to mix them "
-                        f"({'; '.join(differences)}). Use another --store file."
-                    )
-                if stored["schema_version"] < SCHEMA_VERSION:
-                    with store._transaction():
-                        for version in range(stored["schema_version"], SCHEMA_VERSION):
-                            for statement in filter(str.strip, _UPGRADES[version].split(";")):
-                                conn.execute(statement)
-                        conn.execute(f"UPDATE study SET schema_version = {SCHEMA_VERSION}")
-                if definition.runs > stored["runs"]:
-                    conn.execute(
-                        "UPDATE study SET runs = ?, updated_at = ? WHERE id = 1",
-                        (definition.runs, _now()),
-                    )
+            with store._damage_is_bad_input():
+                store._open_for(definition)
             return store
         except BaseException:
             _unlock_store(lock)
             raise
+
+    def _open_for(self, definition: StudyDefinition) -> None:
+        path, conn = self.path, self.conn
+        stored = self._study_row()
+        if stored is None:
+            _refuse_foreign_tables(conn, path)
+            conn.executescript(_SCHEMA)
+            self._write_definition(definition)
+            return
+        differences = _differences(stored, definition)
+        if differences:
+            raise StudyError(
+                f"{path} holds a different study; refusing to mix them "
+                f"({'; '.join(differences)}). Use another --store file."
+            )
+        if stored["schema_version"] < SCHEMA_VERSION:
+            with self._transaction():
+                for version in range(stored["schema_version"], SCHEMA_VERSION):
+                    for statement in filter(str.strip, _UPGRADES[version].split(";")):
+                        conn.execute(statement)
+                conn.execute(f"UPDATE study SET schema_version = {SCHEMA_VERSION}")
+        if definition.runs > stored["runs"]:
+            conn.execute(
+                "UPDATE study SET runs = ?, updated_at = ? WHERE id = 1",
+                (definition.runs, _now()),
+            )
 
     def _study_row(self) -> dict[str, Any] | None:
         try:
@@ -200,8 +219,15 @@ class StudyStore:
         data.setdefault("planners", "{}")  # version 1: algorithms only
         data.setdefault("stall_tolerance", 0.0)  # versions 1 and 2: no tolerance
         for key in ("scenarios", "algorithms", "options", "planners"):
-            data[key] = json.loads(data[key])
+            data[key] = self._parsed(data[key], f"study.{key}")
         return data
+
+    def _parsed(self, text, where: str):
+        """A JSON value stored in the store, or a StudyError naming the store and where."""
+        try:
+            return json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise StudyError(f"{self.path}: {where}: not valid JSON ({exc})") from None
 
     def _write_definition(self, d: StudyDefinition) -> None:
         scenarios = [
@@ -235,7 +261,8 @@ class StudyStore:
     def study(self) -> dict[str, Any]:
         """The study row: scenarios ([{name, sha256, spec}]), algorithms, runs, options,
         planners ({name: {options, budget, clearance}}), ..."""
-        return self._study_row()
+        with self._damage_is_bad_input():
+            return self._study_row()
 
     def scenarios(self) -> dict[str, Scenario]:
         """The study's scenarios by name, rebuilt from the copies the store keeps."""
@@ -248,34 +275,47 @@ class StudyStore:
         sql = "SELECT scenario, algorithm, run FROM runs"
         if not include_failed:
             sql += " WHERE status = 'ok'"
-        return {RunKey(*row) for row in self.conn.execute(sql)}
+        with self._damage_is_bad_input():
+            return {RunKey(*row) for row in self.conn.execute(sql)}
 
     def rows(self, *, with_result: bool = False) -> list[dict[str, Any]]:
-        """Every stored run as a dict of its columns (the result JSON parsed, if asked)."""
+        """Every stored run as a dict of its columns (the result JSON parsed, if asked); a value
+        that no navopt wrote (text in a number's column, a result that is not a JSON object)
+        is a StudyError naming the run."""
         cols = list(COLUMN_NAMES if with_result else COLUMN_NAMES[:-1])
-        present = {r["name"] for r in self.conn.execute("PRAGMA table_info(runs)")}
-        if "kind" not in present:  # a version-1 store, read-only: algorithm runs only
-            cols[cols.index("kind")] = "'algorithm' AS kind"
-        out = []
-        for row in self.conn.execute(
-            f"SELECT {', '.join(cols)} FROM runs ORDER BY scenario, algorithm, run"
-        ):
-            data = dict(row)
-            if with_result and data["result"] is not None:
-                data["result"] = json.loads(data["result"])
-            out.append(data)
-        return out
+        with self._damage_is_bad_input():
+            present = {r["name"] for r in self.conn.execute("PRAGMA table_info(runs)")}
+            if "kind" not in present:  # a version-1 store, read-only: algorithm runs only
+                cols[cols.index("kind")] = "'algorithm' AS kind"
+            stored = self.conn.execute(
+                f"SELECT {', '.join(cols)} FROM runs ORDER BY scenario, algorithm, run"
+            ).fetchall()
+        return [self._checked(dict(row), with_result) for row in stored]
+
+    def _checked(self, data: dict[str, Any], with_result: bool) -> dict[str, Any]:
+        run = f"run {data['scenario']}/{data['algorithm']}/{data['run']}"
+        for name in NUMERIC_COLUMNS:
+            value = data.get(name)
+            if value is not None and not isinstance(value, int | float):
+                raise StudyError(f"{self.path}: {run}: {name}: not a number ({value!r:.40})")
+        if with_result and data["result"] is not None:
+            data["result"] = self._parsed(data["result"], f"{run}: result")
+            if not isinstance(data["result"], dict):
+                raise StudyError(f"{self.path}: {run}: result: not a JSON object")
+        return data
 
     def failed(self) -> int:
         """How many runs are stored as failed."""
-        return self.conn.execute("SELECT count(*) FROM runs WHERE status = 'failed'").fetchone()[0]
+        with self._damage_is_bad_input():
+            sql = "SELECT count(*) FROM runs WHERE status = 'failed'"
+            return self.conn.execute(sql).fetchone()[0]
 
     # -- writing -------------------------------------------------------------------------------
 
     def put(self, row: Mapping[str, Any]) -> None:
         """Store one finished run in its own transaction. An existing "ok" row is never
         replaced; a "failed" one is (its run was retried)."""
-        with self._transaction():
+        with self._damage_is_bad_input(), self._transaction():
             self.conn.execute(_PUT_SQL, [row.get(c) for c in COLUMN_NAMES])
             self.conn.execute("UPDATE study SET updated_at = ? WHERE id = 1", (_now(),))
 
@@ -348,6 +388,43 @@ def _named_differences(kind, what, have, stored, requested) -> list[str]:
         for name in sorted(requested)
         if canonical_json(stored.get(name, {})) != canonical_json(requested[name])
     ]
+
+
+def _refuse_foreign(path: Path) -> None:
+    """Refuse a file that is not a navopt store before anything changes it or appears beside
+    it (the lock, WAL mode and its -wal and -shm files): its header, then its tables, read
+    only. A file already in WAL mode is checked once open, as a navopt store is one."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        raise StudyError(f"{path}: not a regular file, so not a navopt study store")
+    with open(path, "rb") as handle:
+        header = handle.read(100)
+    if not header:
+        return  # an empty file: SQLite makes it a new database
+    if len(header) < 100 or not header.startswith(SQLITE_HEADER):
+        raise StudyError(f"{path}: not a navopt study store (not an SQLite database)")
+    if header[18] == 2:  # the file format's "WAL" read version
+        return
+    try:
+        conn = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+    except sqlite3.Error as exc:
+        raise StudyError(f"{path}: not a navopt study store (SQLite: {exc})") from None
+    try:
+        _refuse_foreign_tables(conn, path)
+    except sqlite3.DatabaseError as exc:
+        raise StudyError(f"{path}: not a navopt study store (SQLite: {exc})") from None
+    finally:
+        conn.close()
+
+
+def _refuse_foreign_tables(conn: sqlite3.Connection, path: Path) -> None:
+    """An SQLite file with tables navopt did not make is someone else's: never written."""
+    tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+    if tables - NAVOPT_TABLES:
+        raise StudyError(f"{path}: an SQLite file that is not a navopt study store")
 
 
 def _lock_store(path: Path):
