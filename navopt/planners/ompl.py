@@ -111,9 +111,15 @@ class Stop:
         return done
 
 
+OMPL_SEEDS = 2**32 - 1  # OMPL's seeds are 1 .. 2**32 − 1
+
+
 def _ompl_seed(seed: int) -> int:
-    """OMPL takes seeds in 1 .. 2**32 − 1."""
-    return seed % (2**32 - 1) + 1
+    """navopt's seed 0 .. 2**32 − 2 as OMPL's 1 .. 2**32 − 1, one to one, so that two seeds
+    never give one path silently; any other seed is refused."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < OMPL_SEEDS:
+        raise PlannerError(f"seed {seed!r}: OMPL's planners take seeds 0 to {OMPL_SEEDS - 1}")
+    return seed + 1
 
 
 class OmplPlanner:
@@ -127,10 +133,11 @@ class OmplPlanner:
     def plan(
         self, scenario: Scenario, *, seed: int, clearance: float, budget: Budget, simplify: bool
     ) -> Planned:
+        ompl_seed = _ompl_seed(seed)
         ob, og, ou, StateChecker, MotionChecker = _bindings()
         level = ou.getLogLevel()
         ou.setLogLevel(ou.LogLevel.LOG_NONE)
-        ou.RNG.setSeed(_ompl_seed(seed))
+        ou.RNG.setSeed(ompl_seed)
         ou.setLogLevel(level)
 
         space = ob.RealVectorStateSpace(2)
