@@ -1,0 +1,243 @@
+"""Bad input the CLI meets, each refused with one clean line and exit status 2: foreign and
+damaged study stores, sizes beyond navopt's limits, seeds no generator takes, terminal control
+characters in user strings, library warnings before an error."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from navopt.cli import MAX_RUNS, UsageProblem, _reported, app
+from navopt.options import MAX_MOVES, MAX_POPULATION
+from navopt.planners import PlannerError
+from navopt.planners.ompl import OMPL_SEEDS, _ompl_seed
+from navopt.report import write_report
+from navopt.scenario import Scenario
+from navopt.solver import solve
+from navopt.study import StudyDefinition, StudyError, StudyStore
+from navopt.study.store import row_from_reply
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV1 = ROOT / "scenarios" / "env1.json"
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args], env={"COLUMNS": "200"})
+
+
+def one_error_line(res, *needles: str) -> str:
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and "Traceback" not in res.output
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]
+
+
+# -- study stores ----------------------------------------------------------------------------
+
+
+def test_a_foreign_sqlite_file_is_refused_untouched_and_alone(tmp_path):
+    foreign = tmp_path / "contacts.db"
+    with sqlite3.connect(foreign) as conn:
+        conn.execute("CREATE TABLE people (name TEXT)")
+        conn.execute("INSERT INTO people VALUES ('ada')")
+    conn.close()
+    before = foreign.read_bytes()
+    assert before[18] == 1  # a rollback-journal database, as most are
+    res = invoke("study", ENV1, "--algo", "ga", "--store", foreign, "--out", tmp_path / "rep")
+    one_error_line(res, str(foreign), "not a navopt study store")
+    assert foreign.read_bytes() == before  # not switched to WAL mode
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["contacts.db"]  # no -wal, -shm, .lock
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"), [(b"hello\n", "not an SQLite database"), (b"SQLite format 3\x00", "")]
+)
+def test_a_file_that_is_not_sqlite_is_refused_before_any_file_appears(tmp_path, content, needle):
+    junk = tmp_path / "s.db"
+    junk.write_bytes(content)
+    definition = StudyDefinition.build([str(ENV1)], ["ga"], 1)
+    with pytest.raises(StudyError, match=f"not a navopt study store.*{needle}"):
+        StudyStore.create_or_resume(junk, definition)
+    assert [p.name for p in tmp_path.iterdir()] == ["s.db"] and junk.read_bytes() == content
+
+
+def test_a_store_that_is_not_a_regular_file_is_refused(tmp_path):
+    definition = StudyDefinition.build([str(ENV1)], ["ga"], 1)
+    with pytest.raises(StudyError, match="not a regular file"):
+        StudyStore.create_or_resume(Path("/dev/null"), definition)
+
+
+@pytest.fixture
+def stored(tmp_path) -> Path:
+    """A store of one finished run of ga on env1, as the driver writes it."""
+    path = tmp_path / "s.db"
+    definition = StudyDefinition.build([str(ENV1)], ["ga"], 1)
+    (key,) = definition.keys()
+    result = solve(Scenario.load(ENV1), "ga", seed=key.seed, max_evals=20, options={"pop_size": 4})
+    reply = {"status": "ok", "result": result.to_dict(), "worker": "test"}
+    with StudyStore.create_or_resume(path, definition) as db:
+        db.put(row_from_reply(key, "algorithm", reply, attempts=1))
+    with StudyStore.read(path) as db:
+        assert len(db.rows(with_result=True)) == 1  # sound before it is damaged
+    return path
+
+
+def _sql(path: Path, statement: str) -> None:
+    conn = sqlite3.connect(path)
+    with conn:
+        conn.execute(statement)
+    conn.close()
+
+
+@pytest.mark.parametrize(
+    ("statement", "needle"),
+    [
+        ("UPDATE runs SET fitness = 'abc'", "run env1/ga/0: fitness: not a number"),
+        ("UPDATE runs SET result = '{\"path\": [1, '", "run env1/ga/0: result: not valid JSON"),
+        ("UPDATE runs SET result = '[1, 2]'", "run env1/ga/0: result: not a JSON object"),
+        ("UPDATE study SET scenarios = 'x'", "study.scenarios: not valid JSON"),
+    ],
+)
+def test_a_bad_stored_value_is_bad_input_naming_the_store_and_the_run(
+    stored, tmp_path, statement, needle
+):
+    _sql(stored, statement)
+    with pytest.raises(StudyError, match=f"^{stored}: {needle}"):
+        write_report(stored, tmp_path / "report")
+
+
+def _damage_page(path: Path, page: int) -> None:
+    """Overwrite one page of the database file with noise, as a bad disk sector would."""
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    size = conn.execute("PRAGMA page_size").fetchone()[0]
+    conn.close()
+    with open(path, "r+b") as handle:
+        handle.seek((page - 1) * size)
+        handle.write(bytes(range(256)) * (size // 256))
+
+
+def test_a_corrupted_page_is_bad_input_not_an_internal_error(stored, tmp_path):
+    runs_page = (
+        sqlite3.connect(stored)
+        .execute("SELECT rootpage FROM sqlite_master WHERE name = 'runs'")
+        .fetchone()[0]
+    )
+    _damage_page(stored, runs_page)
+    with pytest.raises(StudyError, match=f"^{stored}: damaged study store"):
+        write_report(stored, tmp_path / "report")
+    res = invoke("study", ENV1, "--algo", "ga", "--runs", "1", "--store", stored, "--out",
+                 tmp_path / "report")  # fmt: skip
+    one_error_line(res, str(stored), "damaged study store")
+
+
+# -- sizes and seeds -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["study", ENV1, "--algo", "ga", "--runs", "1000000000"], ["--runs", str(MAX_RUNS)]),
+        (["study", ENV1, "--algo", "ga", "--workers", "100000"], ["--workers", "at most"]),
+        (["solve", ENV1, "--max-generations", "10000000"], ["--max-generations", "at most"]),
+        (["solve", ENV1, "--stall", "10000000"], ["--stall", "at most"]),
+        (["pareto", ENV1, "--out", "f", "--seeds", "1000000"], ["--seeds", "at most"]),
+        (["pareto", ENV1, "--out", "f", "--pop-size", "10**9"], ["--pop-size"]),
+        (["solve", ENV1, "-o", "pop_size=1000000000"], ["pop_size", str(MAX_POPULATION)]),
+        (["solve", ENV1, "--algo", "nsga2", "-o", "pop_size=100000"], ["pop_size", "at most"]),
+        (["solve", ENV1, "--algo", "hgsa", "-o", "sa_moves=10**9"], ["sa_moves", str(MAX_MOVES)]),
+        (["study", ENV1, "--algo", "ga", "-o", "pop_size=1000000000"], ["pop_size", "at most"]),
+    ],
+)  # fmt: skip
+def test_a_size_beyond_the_limit_is_refused_in_seconds(tmp_path, monkeypatch, args, needles):
+    monkeypatch.chdir(tmp_path)
+    args = [str(a).replace("10**9", "1000000000") for a in args]
+    started = time.perf_counter()
+    res = invoke(*args)
+    assert time.perf_counter() - started < 20
+    if "--pop-size" in args:  # Typer parses it; navopt's limit refuses it
+        needles = ["--pop-size", str(MAX_POPULATION)]
+    one_error_line(res, *needles)
+    assert not (tmp_path / "study.db").exists()
+
+
+@pytest.mark.parametrize("command", [["solve"], ["pareto", "--out", "front"]])
+def test_a_negative_seed_is_bad_input(tmp_path, monkeypatch, command):
+    monkeypatch.chdir(tmp_path)
+    res = invoke(command[0], ENV1, *command[1:], "--seed", "-1")
+    one_error_line(res, "--seed -1", "non-negative")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_ompl_seeds_are_one_to_one_or_refused():
+    assert _ompl_seed(0) == 1 and _ompl_seed(OMPL_SEEDS - 1) == 2**32 - 1
+    assert len({_ompl_seed(s) for s in (0, 1, 2**31, OMPL_SEEDS - 1)}) == 4
+    for seed in (OMPL_SEEDS, 2**32, 2**64, -1):  # collided with 0 or 1 before
+        with pytest.raises(PlannerError, match="OMPL's planners take seeds 0 to 4294967294"):
+            _ompl_seed(seed)
+    res = invoke("plan", ENV1, "--planner", "ompl-rrtconnect", "--seed", str(2**32 - 1))
+    one_error_line(res, "seed 4294967295")
+
+
+# -- one clean line --------------------------------------------------------------------------
+
+
+def test_control_characters_of_a_scenario_name_never_reach_the_terminal(tmp_path):
+    spec = json.loads(ENV1.read_text())
+    spec["name"] = "evil\x1b[2J\x1b[31m\nforged line\r"
+    hostile = tmp_path / "hostile.json"
+    hostile.write_text(json.dumps(spec))
+    outputs = [
+        invoke("validate", hostile).stdout,
+        invoke("solve", hostile, "--max-evals", "20", "-o", "pop_size=4").stdout,
+    ]
+    grid = ROOT / "tests" / "data" / "maps" / "grid.map"
+    res = invoke("import", grid, "--start", "0.5,-5.5", "--goal", "9.5,-5.5",
+                 "--out", tmp_path / "g.json", "--name", "a\nb\x1b[0m")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    outputs.append(res.stdout)
+    for text in outputs:
+        assert "\x1b" not in text and "\r" not in text and "forged line\n" not in text
+    assert "evil\\x1b[2J\\x1b[31m\\nforged line\\r" in outputs[0]
+    assert "a\\nb\\x1b[0m" in outputs[2]
+    assert len(outputs[0].splitlines()) == 1
+
+
+def test_a_library_warning_is_not_printed_before_the_error_line(capsys):
+    with pytest.raises(typer.Exit) as stop, _reported():
+        warnings.warn("overflow encountered in multiply", RuntimeWarning, stacklevel=1)
+        raise UsageProblem("--option x: bad")
+    assert stop.value.exit_code == 2
+    assert capsys.readouterr().err == "error: --option x: bad\n"
+
+
+def test_a_library_warning_of_a_good_run_is_one_line_after_it(capsys):
+    with _reported():
+        warnings.warn("overflow encountered\nin multiply", RuntimeWarning, stacklevel=1)
+        warnings.warn("overflow encountered\nin multiply", RuntimeWarning, stacklevel=1)
+        print("result")
+    captured = capsys.readouterr()
+    assert captured.out == "result\n"
+    assert captured.err == "warning: RuntimeWarning: overflow encountered\\nin multiply\n"
+
+
+def test_flags_are_not_shown_as_taking_a_value():
+    for command in ([], ["solve"], ["pareto"], ["algos"]):
+        res = invoke(*command, "--help")
+        assert res.exit_code == 0, res.output
+        assert "<bool>" not in res.stdout and "--help" in res.stdout
+    assert "--version" in invoke("--help").stdout
+    res = invoke("--version")
+    assert res.exit_code == 0 and res.stdout.startswith("navopt ")
