@@ -37,6 +37,7 @@ MAX_RUNS = 10_000  # study: runs per scenario and algorithm
 MAX_SEEDS = 1_000  # pareto --seeds
 MAX_WORKERS = 256  # study --workers: local processes
 MAX_GENERATIONS_LIMIT = 100_000  # --max-generations and --stall: a history entry per generation
+MAX_ITERATIONS = 1_000_000  # --budget N: a planner's tree or roadmap grows with its iterations
 FRONT_FILES = ("front.json", "front.png")  # what pareto writes in --out
 # What a study's report writes in --out (navopt.report.write_report).
 REPORT_FILES = (
@@ -225,6 +226,18 @@ def _at_most(value: int | None, limit: int, option: str) -> None:
     """Refuse a size above navopt's limit for it, before it costs time or memory."""
     if value is not None and value > limit:
         raise UsageProblem(f"{option} {value}: at most {limit} (navopt's limit, docs/cli.md)")
+
+
+def _budget(text: str | None):
+    """A planner's `--budget` (default: 2000 iterations), within navopt's limit."""
+    from navopt.planners import Budget, PlannerError
+
+    try:
+        chosen = Budget() if text is None else Budget.parse(text)
+    except PlannerError as exc:
+        raise UsageProblem(f"--budget {exc}") from None
+    _at_most(chosen.iterations, MAX_ITERATIONS, "--budget")
+    return chosen
 
 
 def _seed(value: int, option: str = "--seed") -> int:
@@ -468,16 +481,12 @@ def plan(
 ):
     """Plan a path for SCENARIO with a sampling-based planner (a baseline for the field)."""
     with _reported():
-        from navopt.planners import Budget, PlannerError
         from navopt.planners import plan as run
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
         options = _parse_options(option)
-        try:
-            chosen = Budget() if budget is None else Budget.parse(budget)
-        except PlannerError as exc:
-            raise UsageProblem(f"--budget {exc}") from None
+        chosen = _budget(budget)
         _seed(seed)
         _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
@@ -883,6 +892,7 @@ def study(
                 "--planner-option, --budget, --clearance and --simplify need a --planner"
             )
         _at_most(runs, MAX_RUNS, "--runs")
+        _budget(budget)
         _at_most(workers, MAX_WORKERS, "--workers")
         _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
         _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")

@@ -159,6 +159,8 @@ def test_a_corrupted_page_is_bad_input_not_an_internal_error(stored, tmp_path):
         (["solve", ENV1, "--algo", "nsga2", "-o", "pop_size=100000"], ["pop_size", "at most"]),
         (["solve", ENV1, "--algo", "hgsa", "-o", "sa_moves=10**9"], ["sa_moves", str(MAX_MOVES)]),
         (["study", ENV1, "--algo", "ga", "-o", "pop_size=1000000000"], ["pop_size", "at most"]),
+        (["plan", ENV1, "--planner", "ompl-prmstar", "--budget", "10**9"], ["--budget", "at most"]),
+        (["study", ENV1, "--planner", "ompl-prmstar", "--budget", "10**9"], ["--budget", "1000"]),
     ],
 )  # fmt: skip
 def test_a_size_beyond_the_limit_is_refused_in_seconds(tmp_path, monkeypatch, args, needles):
