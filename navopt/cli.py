@@ -23,6 +23,7 @@ import typer
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS
 from navopt.options import MAX_POPULATION
+from navopt.terminal import printable
 
 app = typer.Typer(
     help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
@@ -87,9 +88,9 @@ def _one_line_warnings() -> Iterator[None]:
 
     def show(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, ShadowedPluginWarning):
-            typer.echo(f"warning: {_printable(message)}", err=True)
+            typer.echo(f"warning: {printable(message)}", err=True)
         else:
-            others[f"warning: {category.__name__}: {_printable(message)}"] = None
+            others[f"warning: {category.__name__}: {printable(message)}"] = None
 
     with warnings.catch_warnings():
         warnings.showwarning = show
@@ -100,12 +101,6 @@ def _one_line_warnings() -> Iterator[None]:
                 raise
         for text in others:
             typer.echo(text, err=True)
-
-
-def _printable(text: object) -> str:
-    """`text` with control characters (newlines, ANSI escapes) written as escapes: a name or a
-    path from a file cannot break a line or recolour the terminal."""
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in str(text))
 
 
 @contextmanager
@@ -353,7 +348,7 @@ def solve(
         _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
-        with _progress(_printable(f"{spec.name} · {algo}")) as report:
+        with _progress(f"{spec.name} · {algo}") as report:
             result = run(
                 spec,
                 algo,
@@ -402,7 +397,7 @@ def _summary(result) -> str:
     else:
         ratio = "no ratio: not reached collision-free"
     lines = [
-        _printable(f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}"),
+        printable(f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}"),
         f"  fitness {result.fitness:.4f}   length {m['length']:.2f} ({ratio})   "
         f"rd_back {m['rd_back']}   d_min {m['d_min']:.3f}   "
         f"mean clearance {m['mean_clearance']:.3f}",
@@ -434,8 +429,10 @@ def _progress(label: str):
         yield None
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
+    label = escape(printable(label))  # a name's "[red]" is text, not rich markup
     columns = (SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn())
     with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task(label)
@@ -513,7 +510,7 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         else "no ratio: the path failed"
     )
     budget = ", ".join(f"{v:g} {k}" for k, v in doc["budget"].items())
-    head = _printable(
+    head = printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
     )
@@ -597,7 +594,7 @@ def validate(scenario: ScenarioArg):
         xmin, ymin, xmax, ymax = spec.bounds
         total = (xmax - xmin) * (ymax - ymin)
         typer.echo(
-            _printable(
+            printable(
                 f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
                 f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
                 f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
@@ -648,7 +645,7 @@ def import_map(
         )
         write_json(out, scenario)
         typer.echo(
-            _printable(
+            printable(
                 f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
                 f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
                 f"max_steps {scenario['max_steps']}, model {scenario['model']}"
@@ -710,7 +707,7 @@ def field_map(
         from navopt.plot import field_figure, save
 
         save(field_figure(spec, chosen), plot)
-        typer.echo(_printable(f"wrote {plot}"))
+        typer.echo(printable(f"wrote {plot}"))
 
 
 @app.command("plot")
@@ -730,7 +727,7 @@ def plot_result(
         from navopt.plot import result_figure, save
 
         save(result_figure(data, spec), out)
-        typer.echo(_printable(f"wrote {out}"))
+        typer.echo(printable(f"wrote {out}"))
 
 
 @app.command()
@@ -757,7 +754,7 @@ def compare(
             spec, navigate(spec, poor).points, data["path"], params=(poor, good)
         )
         save(figure, out)
-        typer.echo(_printable(f"wrote {out}"))
+        typer.echo(printable(f"wrote {out}"))
 
 
 @app.command()
@@ -819,7 +816,7 @@ def pareto(
                     f"std {document['hypervolume_std']:.4g})"
                 )
             typer.echo(
-                _printable(
+                printable(
                     f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
                     f"hypervolume {hv:.4g}{extra}; wrote {out / FRONT_FILES[0]}"
                 )
@@ -898,7 +895,7 @@ def study(
         _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
         _not_inputs(
             [("SCENARIO", path) for path in scenarios],
-            [("--store", store), *_in_dir(out, REPORT_FILES, "--out")],
+            [("--store", store), ("--out", out), *_in_dir(out, REPORT_FILES, "--out")],
         )
         _output_file(store, "--store")
         _output_dir(out, "--out")
@@ -924,8 +921,8 @@ def study(
             )
         out.mkdir(parents=True, exist_ok=True)
         write_report(store, out)
-        typer.echo(_printable(outcome.summary()))
-        typer.echo(_printable(f"report: {out / REPORT_FILES[0]}"))
+        typer.echo(printable(outcome.summary()))
+        typer.echo(printable(f"report: {out / REPORT_FILES[0]}"))
 
 
 @contextmanager

@@ -6,22 +6,24 @@ from __future__ import annotations
 
 import json
 import sqlite3
+import sys
 import time
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import typer
 from typer.testing import CliRunner
 
-from navopt.cli import MAX_RUNS, UsageProblem, _reported, app
+from navopt.cli import MAX_RUNS, UsageProblem, _progress, _reported, app
 from navopt.options import MAX_MOVES, MAX_POPULATION
 from navopt.planners import PlannerError
 from navopt.planners.ompl import OMPL_SEEDS, _ompl_seed
 from navopt.report import write_report
 from navopt.scenario import Scenario
 from navopt.solver import solve
-from navopt.study import StudyDefinition, StudyError, StudyStore
+from navopt.study import StudyDefinition, StudyError, StudyStore, print_progress
 from navopt.study.store import row_from_reply
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -243,3 +245,23 @@ def test_flags_are_not_shown_as_taking_a_value():
     assert "--version" in invoke("--help").stdout
     res = invoke("--version")
     assert res.exit_code == 0 and res.stdout.startswith("navopt ")
+
+
+def test_a_study_progress_line_escapes_the_scenario_name(capsys):
+    row = {"scenario": "a\x1b[31m\nb", "algorithm": "ga", "run": 0, "status": "ok", "fitness": 1.0}
+    print_progress(1, 2, row)
+    assert capsys.readouterr().err == "[1/2] a\\x1b[31m\\nb ga run 0: 1.0000\n"
+
+
+def test_the_live_line_shows_a_name_with_brackets_as_text(monkeypatch, capsys):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    with _progress("a[/b] \x1b[2J") as report:  # rich markup would fail on the unmatched tag
+        report(SimpleNamespace(generation=1, evaluations=10, best=2.5))
+    assert "\x1b[2J" not in capsys.readouterr().err
+
+
+def test_a_study_report_folder_may_not_be_its_store(tmp_path):
+    both = tmp_path / "same"
+    res = invoke("study", ENV1, "--algo", "ga", "--store", both, "--out", both)
+    one_error_line(res, f"--out {both}", f"--store {both}")
+    assert not both.exists()

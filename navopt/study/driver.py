@@ -21,6 +21,7 @@ from navopt.study.definition import RunKey, StudyDefinition, StudyError
 from navopt.study.executors import SCHEDULER_TIMEOUT, Backend, DaskCluster, LocalPool
 from navopt.study.store import StudyStore, row_from_reply
 from navopt.study.worker import run_task
+from navopt.terminal import printable
 
 MAX_RETRIES = 2  # a run whose worker dies is retried this many times before it is "failed"
 
@@ -261,11 +262,8 @@ def print_progress(done: int, total: int, row: Mapping[str, Any]) -> None:
     else:  # a planner run: no fitness
         reached = "reached" if row["reached"] and not row["collision"] else "did not reach"
         what = f"{reached} in {row['time_s']:.3f} s"
-    print(
-        f"[{done}/{total}] {row['scenario']} {row['algorithm']} run {row['run']}: {what}",
-        file=sys.stderr,
-        flush=True,
-    )
+    line = f"[{done}/{total}] {row['scenario']} {row['algorithm']} run {row['run']}: {what}"
+    print(printable(line), file=sys.stderr, flush=True)
 
 
 @dataclass(frozen=True)
