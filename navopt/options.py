@@ -12,7 +12,7 @@ from numbers import Integral, Real
 
 # The largest population an option may ask for: a generation evaluates every member, so a
 # larger one would take hours per generation or run out of memory before the first.
-MAX_POPULATION = 10_000
+MAX_POPULATION = 100_000
 # The most Metropolis moves (or restarts) per individual and generation, for the same reason.
 MAX_MOVES = 1_000
 

@@ -158,7 +158,7 @@ def test_a_corrupted_page_is_bad_input_not_an_internal_error(stored, tmp_path):
         (["pareto", ENV1, "--out", "f", "--seeds", "1000000"], ["--seeds", "at most"]),
         (["pareto", ENV1, "--out", "f", "--pop-size", "10**9"], ["--pop-size"]),
         (["solve", ENV1, "-o", "pop_size=1000000000"], ["pop_size", str(MAX_POPULATION)]),
-        (["solve", ENV1, "--algo", "nsga2", "-o", "pop_size=100000"], ["pop_size", "at most"]),
+        (["solve", ENV1, "--algo", "nsga2", "-o", "pop_size=1000000"], ["pop_size", "at most"]),
         (["solve", ENV1, "--algo", "hgsa", "-o", "sa_moves=10**9"], ["sa_moves", str(MAX_MOVES)]),
         (["study", ENV1, "--algo", "ga", "-o", "pop_size=1000000000"], ["pop_size", "at most"]),
         (["plan", ENV1, "--planner", "ompl-prmstar", "--budget", "10**9"], ["--budget", "at most"]),
