@@ -1,9 +1,10 @@
 """Atomic file output: a result, a report or a figure is either wholly written or not at all.
 
-Only a regular file is ever replaced. A character device (/dev/null, a terminal) or a FIFO given
-as an output is written in place; anything else that is not a regular file is refused. The
-temporary file beside a target is named `.NAME.PID.XXXXXXXX.SUFFIX`, so that one left by a killed
-writer is recognised, and removed, by the next write to that target.
+Only a regular file is ever replaced; a symbolic link is followed, not replaced. A character
+device (/dev/null, a terminal) or a FIFO given as an output is written in place; anything else
+that is not a regular file is refused. The temporary file beside a target is named
+`.NAME.PID.XXXXXXXX.SUFFIX`, so that one left by a killed writer is recognised, and removed, by
+the next write to that target.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with _open_for_writing(target):
             yield target
         return
+    target = Path(os.path.realpath(target))  # through a symlink: the link stays, its file changes
     _remove_stale_temporaries(target)
     tmp = _temporary(target)
     try:

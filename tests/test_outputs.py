@@ -284,3 +284,13 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         tmp.write_text("new")
         raise RuntimeError("boom")
     assert target.read_text() == "old" and _temporaries(tmp_path, "x.json") == []
+
+
+def test_a_symlinked_output_keeps_its_link_and_updates_its_file(tmp_path):
+    real = tmp_path / "real.json"
+    real.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    write_text(link, "new")
+    assert link.is_symlink() and link.resolve() == real and real.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "real.json"]
