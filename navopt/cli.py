@@ -94,13 +94,17 @@ def _one_line_warnings() -> Iterator[None]:
 
     with warnings.catch_warnings():
         warnings.showwarning = show
+        succeeded = False
         try:
             yield
+            succeeded = True
         except typer.Exit as stop:
-            if stop.exit_code != 0:
-                raise
-        for text in others:
-            typer.echo(text, err=True)
+            succeeded = stop.exit_code == 0
+            raise
+        finally:
+            if succeeded:
+                for text in others:
+                    typer.echo(text, err=True)
 
 
 @contextmanager
@@ -335,6 +339,10 @@ def solve(
 ):
     """Tune the field's seven parameters for SCENARIO and report the best path."""
     with _reported():
+        _seed(seed)  # the cheap checks first: they need no module loaded
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         from navopt.scenario import Scenario
         from navopt.solver import solve as run
 
@@ -342,10 +350,6 @@ def solve(
         if model is not None:
             spec = dataclasses.replace(spec, model=model.value)
         options = _parse_options(option)
-        _seed(seed)
-        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
-        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
-        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
         with _progress(f"{spec.name} · {algo}") as report:
@@ -773,17 +777,17 @@ def pareto(
 ):
     """The Pareto front of length, smoothness and safety (NSGA-II), feasible paths only."""
     with _reported():
-        from navopt.files import write_json
-        from navopt.pareto import front_to_json, pareto_study, run_pareto
-        from navopt.scenario import Scenario
-
-        spec = Scenario.load(scenario)
         _seed(seed)
         _at_most(seeds, MAX_SEEDS, "--seeds")
         _at_most(pop_size, MAX_POPULATION, "--pop-size")
         _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
         _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
         _not_inputs([("SCENARIO", scenario)], _in_dir(out, FRONT_FILES, "--out"))
+        from navopt.files import write_json
+        from navopt.pareto import front_to_json, pareto_study, run_pareto
+        from navopt.scenario import Scenario
+
+        spec = Scenario.load(scenario)
         _output_dir(out, "--out")
         settings = dict(
             max_evals=max_evals,
@@ -868,6 +872,11 @@ def study(
     """Many runs (scenarios x algorithms and planners x runs), stored as they finish, then a
     report."""
     with _reported():
+        _at_most(runs, MAX_RUNS, "--runs")
+        _budget(budget)
+        _at_most(workers, MAX_WORKERS, "--workers")
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
         from navopt.report import write_report
         from navopt.study import PAPER_STUDY, run_study
 
@@ -888,11 +897,6 @@ def study(
             raise UsageProblem(
                 "--planner-option, --budget, --clearance and --simplify need a --planner"
             )
-        _at_most(runs, MAX_RUNS, "--runs")
-        _budget(budget)
-        _at_most(workers, MAX_WORKERS, "--workers")
-        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
-        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
         _not_inputs(
             [("SCENARIO", path) for path in scenarios],
             [("--store", store), ("--out", out), *_in_dir(out, REPORT_FILES, "--out")],

@@ -237,6 +237,14 @@ def test_a_library_warning_of_a_good_run_is_one_line_after_it(capsys):
     assert captured.err == "warning: RuntimeWarning: overflow encountered\\nin multiply\n"
 
 
+def test_a_library_warning_of_a_command_that_exits_0_early_is_shown_and_the_exit_kept(capsys):
+    with pytest.raises(typer.Exit) as stop, _reported():
+        warnings.warn("deprecated", DeprecationWarning, stacklevel=1)
+        raise typer.Exit(0)
+    assert stop.value.exit_code == 0
+    assert capsys.readouterr().err == "warning: DeprecationWarning: deprecated\n"
+
+
 def test_flags_are_not_shown_as_taking_a_value():
     for command in ([], ["solve"], ["pareto"], ["algos"]):
         res = invoke(*command, "--help")
