@@ -31,6 +31,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=True,
     rich_markup_mode=None,  # plain help: rich's panels show every flag as taking a <bool>
+    context_settings={"max_content_width": 120},  # room for each command's first line
 )
 
 # Sizes an option controls, refused above these before any work (docs/cli.md, "Limits").
@@ -734,7 +735,7 @@ def plot_result(
         typer.echo(printable(f"wrote {out}"))
 
 
-@app.command()
+@app.command(short_help="The paper's Fig. 3 beside its Fig. 5: poor and optimised parameters.")
 def compare(
     result: ResultArg,
     params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],

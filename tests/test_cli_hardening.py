@@ -250,7 +250,8 @@ def test_flags_are_not_shown_as_taking_a_value():
         res = invoke(*command, "--help")
         assert res.exit_code == 0, res.output
         assert "<bool>" not in res.stdout and "--help" in res.stdout
-    assert "--version" in invoke("--help").stdout
+    listing = invoke("--help").stdout
+    assert "--version" in listing and "compare   The paper's Fig. 3 beside its Fig. 5" in listing
     res = invoke("--version")
     assert res.exit_code == 0 and res.stdout.startswith("navopt ")
 
