@@ -58,7 +58,6 @@ class UsageProblem(ValueError):
 
 
 def _user_error_types() -> tuple[type[BaseException], ...]:
-    from navopt.files import OutputError
     from navopt.importers import MapError
     from navopt.planners import PlannerError
     from navopt.registry import PluginError
@@ -73,7 +72,6 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
         ResultError,
         StudyError,
         MapError,
-        OutputError,
         UsageProblem,
     )
 
@@ -192,6 +190,18 @@ def _output_dir(path: Path, option: str) -> None:
         raise UsageProblem(f"{option} {path}: exists and is not a directory")
     try:
         check_output_dir(path)
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
+
+
+@contextmanager
+def _writing(option: str) -> Iterator[None]:
+    """An output found unwritable only when it is written (a FIFO nobody reads any more) is
+    bad input naming its option, like the checks made before the work."""
+    from navopt.files import OutputError
+
+    try:
+        yield
     except OutputError as exc:
         raise UsageProblem(f"{option} {exc}") from None
 
@@ -374,11 +384,13 @@ def _write_run(document, spec, out, plot, as_json: bool, summary) -> None:
     if out is not None:
         from navopt.files import write_json
 
-        write_json(out, document)
+        with _writing("--out"):
+            write_json(out, document)
     if plot is not None:
         from navopt.plot import result_figure, save
 
-        save(result_figure(document, spec), plot)
+        with _writing("--plot"):
+            save(result_figure(document, spec), plot)
     typer.echo(json.dumps(document) if as_json else summary())
 
 
@@ -648,7 +660,8 @@ def import_map(
         scenario = convert(
             map_file, begin, end, name=name, tolerance=tolerance, resolution=resolution
         )
-        write_json(out, scenario)
+        with _writing("--out"):
+            write_json(out, scenario)
         typer.echo(
             printable(
                 f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
@@ -711,7 +724,8 @@ def field_map(
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
-        save(field_figure(spec, chosen), plot)
+        with _writing("--plot"):
+            save(field_figure(spec, chosen), plot)
         typer.echo(printable(f"wrote {plot}"))
 
 
@@ -731,7 +745,8 @@ def plot_result(
         _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
 
-        save(result_figure(data, spec), out)
+        with _writing("--out"):
+            save(result_figure(data, spec), out)
         typer.echo(printable(f"wrote {out}"))
 
 
@@ -758,7 +773,8 @@ def compare(
         figure = comparison_figure(
             spec, navigate(spec, poor).points, data["path"], params=(poor, good)
         )
-        save(figure, out)
+        with _writing("--out"):
+            save(figure, out)
         typer.echo(printable(f"wrote {out}"))
 
 
@@ -804,12 +820,15 @@ def pareto(
             result = pareto_study(spec, range(seed, seed + seeds), **settings)
         out.mkdir(parents=True, exist_ok=True)
         document = front_to_json(result)
-        write_json(out / FRONT_FILES[0], document)
+        with _writing("--out"):
+            write_json(out / FRONT_FILES[0], document)
         if result.front:
             from navopt.plot import front_figure, save
 
             paths = [p.path for p in result.front]
-            save(front_figure(result.objectives, paths=paths, scenario=spec), out / FRONT_FILES[1])
+            figure = front_figure(result.objectives, paths=paths, scenario=spec)
+            with _writing("--out"):
+                save(figure, out / FRONT_FILES[1])
         if as_json:
             typer.echo(json.dumps(document))
         else:
@@ -925,7 +944,8 @@ def study(
                 simplify=simplify,
             )
         out.mkdir(parents=True, exist_ok=True)
-        write_report(store, out)
+        with _writing("--out"):
+            write_report(store, out)
         typer.echo(printable(outcome.summary()))
         typer.echo(printable(f"report: {out / REPORT_FILES[0]}"))
 

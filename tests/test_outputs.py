@@ -9,7 +9,6 @@ import socket
 import stat
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -152,28 +151,20 @@ def test_a_fifo_with_no_reader_is_refused_at_once(tmp_path):
         write_text(fifo, "x")  # would hang forever if opened blocking
     assert stat.S_ISFIFO(fifo.stat().st_mode)
     res = invoke("import", GRID, *IMPORT, "--out", fifo)
-    one_error_line(res, str(fifo), "no reader")
+    one_error_line(res, f"--out {fifo}: a FIFO with no reader")
 
 
 def test_a_fifo_with_a_reader_receives_the_output(tmp_path):
     fifo = tmp_path / "out.json"
     os.mkfifo(fifo)
-    received: list[bytes] = []
-    reader_open = threading.Event()
-
-    def read():
-        fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader that is there before the writer
-        reader_open.set()
-        os.set_blocking(fd, True)
-        with os.fdopen(fd, "rb") as stream:
-            received.append(stream.read())
-
-    thread = threading.Thread(target=read)
-    thread.start()
-    reader_open.wait(5)
-    write_text(fifo, '{"a": 1}\n')
-    thread.join(5)
-    assert received == [b'{"a": 1}\n'] and stat.S_ISFIFO(fifo.stat().st_mode)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader there before the writer
+    try:
+        write_text(fifo, '{"a": 1}\n')  # small enough for the pipe's buffer: no wait
+        assert os.read(reader, 1000) == b'{"a": 1}\n'
+    finally:
+        os.close(reader)
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]
 
 
 def test_a_socket_or_a_directory_is_refused_never_replaced(tmp_path):
