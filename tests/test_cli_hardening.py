@@ -87,7 +87,7 @@ def stored(tmp_path) -> Path:
     path = tmp_path / "s.db"
     definition = StudyDefinition.build([str(ENV1)], ["ga"], 1)
     (key,) = definition.keys()
-    result = solve(Scenario.load(ENV1), "ga", seed=key.seed, max_evals=20, options={"pop_size": 4})
+    result = solve(Scenario.load(ENV1), "ga", seed=key.seed, options={"pop_size": 4})
     reply = {"status": "ok", "result": result.to_dict(), "worker": "test"}
     with StudyStore.create_or_resume(path, definition) as db:
         db.put(row_from_reply(key, "algorithm", reply, attempts=1))
