@@ -20,12 +20,34 @@ from typing import Annotated, Any
 import typer
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS, StopRule
+from navopt.options import MAX_POPULATION
+from navopt.terminal import printable
 
 app = typer.Typer(
     help="Vector-field robot navigation tuned by GA, SA, HGSA and NSGA-II (Zou & Zhu).",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=True,
+    rich_markup_mode=None,  # plain help: rich's panels show every flag as taking a <bool>
+    context_settings={"max_content_width": 120},  # room for each command's first line
+)
+
+# Sizes an option controls, refused above these before any work (docs/cli.md, "Limits").
+MAX_RUNS = 10_000  # study: runs per scenario and algorithm
+MAX_SEEDS = 1_000  # pareto --seeds
+MAX_WORKERS = 256  # study --workers: local processes
+MAX_GENERATIONS_LIMIT = 100_000  # --max-generations and --stall: a history entry per generation
+MAX_ITERATIONS = 1_000_000  # --budget N: a planner's tree or roadmap grows with its iterations
+FRONT_FILES = ("front.json", "front.png")  # what pareto writes in --out
+# What a study's report writes in --out (navopt.report.write_report).
+REPORT_FILES = (
+    "table.md",
+    "table.csv",
+    "comparison.csv",
+    "boxplot.png",
+    "convergence.png",
+    "best_paths.png",
+    "overlay.png",
 )
 
 
@@ -60,20 +82,32 @@ def _user_error_types() -> tuple[type[BaseException], ...]:
 
 @contextmanager
 def _one_line_warnings() -> Iterator[None]:
-    """navopt's own warnings as one line on stderr in its words; others as Python shows them."""
+    """navopt's own warnings as one line on stderr in its words, at once; others (numpy's,
+    a library's) as one line each after the command succeeds, and not at all before an error
+    line, which is then the one line that matters."""
     from navopt.registry import ShadowedPluginWarning
 
-    python_way = warnings.showwarning
+    others: dict[str, None] = {}
 
     def show(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, ShadowedPluginWarning):
-            typer.echo(f"warning: {message}", err=True)
+            typer.echo(f"warning: {printable(message)}", err=True)
         else:
-            python_way(message, category, filename, lineno, file, line)
+            others[f"warning: {category.__name__}: {printable(message)}"] = None
 
     with warnings.catch_warnings():
         warnings.showwarning = show
-        yield
+        succeeded = False
+        try:
+            yield
+            succeeded = True
+        except typer.Exit as stop:
+            succeeded = stop.exit_code == 0
+            raise
+        finally:
+            if succeeded:
+                for text in others:
+                    typer.echo(text, err=True)
 
 
 @contextmanager
@@ -139,13 +173,18 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
 
 
 def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
-    """Refuse an output file before any work is done, rather than fail after it."""
+    """Refuse an output file before any work is done, rather than fail after it: one that is
+    not a regular file, device or FIFO, or lies in a directory that cannot be written."""
     if path is None:
         return
+    from navopt.files import OutputError, check_output
+
     if path.is_dir():
         raise UsageProblem(f"{option} {path}: is a directory")
-    if not path.parent.is_dir():
-        raise UsageProblem(f"{option} {path}: directory {path.parent} does not exist")
+    try:
+        check_output(path)
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
     if figure:
         from navopt.plot import figure_format
 
@@ -156,9 +195,79 @@ def _output_file(path: Path | None, option: str, figure: bool = False) -> None:
 
 
 def _output_dir(path: Path, option: str) -> None:
-    """Refuse an output directory that cannot be one before any work is done."""
+    """Refuse an output directory that cannot be one, or cannot be written in, before any
+    work is done."""
+    from navopt.files import OutputError, check_output_dir
+
     if path.exists() and not path.is_dir():
         raise UsageProblem(f"{option} {path}: exists and is not a directory")
+    try:
+        check_output_dir(path)
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
+
+
+@contextmanager
+def _writing(option: str) -> Iterator[None]:
+    """An output found unwritable only when it is written (a FIFO nobody reads any more) is
+    bad input naming its option, like the checks made before the work."""
+    from navopt.files import OutputError
+
+    try:
+        yield
+    except OutputError as exc:
+        raise UsageProblem(f"{option} {exc}") from None
+
+
+def _not_inputs(inputs: list[tuple[str, Path | None]], outputs: list[tuple[str, Path | None]]):
+    """Refuse an output that is one of the command's inputs or another of its outputs (by
+    resolved path, or as the same file through another name): writing it would destroy what
+    the command reads, or what it wrote a moment before."""
+    given_inputs = [(name, path) for name, path in inputs if path is not None]
+    given_outputs = [(name, path) for name, path in outputs if path is not None]
+    for index, (option, out) in enumerate(given_outputs):
+        for name, other in given_inputs + given_outputs[:index]:
+            if _same_file(out, other):
+                raise UsageProblem(f"{option} {out}: is {name} {other}; refusing to overwrite it")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if Path(a).resolve() == Path(b).resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one does not exist (yet)
+        return False
+
+
+def _in_dir(folder: Path, names: tuple[str, ...], option: str) -> list[tuple[str, Path]]:
+    """The files a command writes in `folder`, as outputs for `_not_inputs`."""
+    return [(option, folder / name) for name in names]
+
+
+def _at_most(value: int | None, limit: int, option: str) -> None:
+    """Refuse a size above navopt's limit for it, before it costs time or memory."""
+    if value is not None and value > limit:
+        raise UsageProblem(f"{option} {value}: at most {limit} (navopt's limit, docs/cli.md)")
+
+
+def _budget(text: str | None):
+    """A planner's `--budget` (default: 2000 iterations), within navopt's limit."""
+    from navopt.planners import Budget, PlannerError
+
+    try:
+        chosen = Budget() if text is None else Budget.parse(text)
+    except PlannerError as exc:
+        raise UsageProblem(f"--budget {exc}") from None
+    _at_most(chosen.iterations, MAX_ITERATIONS, "--budget")
+    return chosen
+
+
+def _seed(value: int, option: str = "--seed") -> int:
+    """Seeds are non-negative integers (numpy's and the study's)."""
+    if value < 0:
+        raise UsageProblem(f"{option} {value}: must be a non-negative integer")
+    return value
 
 
 def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Path | None):
@@ -260,6 +369,10 @@ def solve(
 ):
     """Tune the field's seven parameters for SCENARIO and report the best path."""
     with _reported():
+        _seed(seed)  # the cheap checks first: they need no module loaded
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         from navopt.scenario import Scenario
         from navopt.solver import solve as run
 
@@ -287,11 +400,13 @@ def _write_run(document, spec, out, plot, as_json: bool, summary) -> None:
     if out is not None:
         from navopt.files import write_json
 
-        write_json(out, document)
+        with _writing("--out"):
+            write_json(out, document)
     if plot is not None:
         from navopt.plot import result_figure, save
 
-        save(result_figure(document, spec), plot)
+        with _writing("--plot"):
+            save(result_figure(document, spec), plot)
     typer.echo(json.dumps(document) if as_json else summary())
 
 
@@ -315,7 +430,7 @@ def _summary(result) -> str:
     else:
         ratio = "no ratio: not reached collision-free"
     lines = [
-        f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}",
+        printable(f"{result.scenario} · {result.algorithm} · seed {result.seed}: {state}"),
         f"  fitness {result.fitness:.4f}   length {m['length']:.2f} ({ratio})   "
         f"rd_back {m['rd_back']}   d_min {m['d_min']:.3f}   "
         f"mean clearance {m['mean_clearance']:.3f}",
@@ -347,8 +462,10 @@ def _progress(label: str):
         yield None
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
+    label = escape(printable(label))  # a name's "[red]" is text, not rich markup
     columns = (SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn())
     with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task(label)
@@ -394,16 +511,14 @@ def plan(
 ):
     """Plan a path for SCENARIO with a sampling-based planner (a baseline for the field)."""
     with _reported():
-        from navopt.planners import Budget, PlannerError
         from navopt.planners import plan as run
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
         options = _parse_options(option)
-        try:
-            chosen = Budget() if budget is None else Budget.parse(budget)
-        except PlannerError as exc:
-            raise UsageProblem(f"--budget {exc}") from None
+        chosen = _budget(budget)
+        _seed(seed)
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
         result = run(
@@ -428,9 +543,12 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         else "no ratio: the path failed"
     )
     budget = ", ".join(f"{v:g} {k}" for k, v in doc["budget"].items())
-    return (
+    head = printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
-        f"{_state(doc['reached'], doc['collision'])}\n"
+        f"{_state(doc['reached'], doc['collision'])}"
+    )
+    return (
+        f"{head}\n"
         f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
         f"mean clearance {m['mean_clearance']:.3f}\n"
         f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
@@ -509,10 +627,12 @@ def validate(scenario: ScenarioArg):
         xmin, ymin, xmax, ymax = spec.bounds
         total = (xmax - xmin) * (ymax - ymin)
         typer.echo(
-            f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
-            f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
-            f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
-            f"start {spec.start} → goal {spec.goal}"
+            printable(
+                f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
+                f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
+                f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
+                f"start {spec.start} → goal {spec.goal}"
+            )
         )
 
 
@@ -551,15 +671,19 @@ def import_map(
         from navopt.importers import import_map as convert
 
         begin, end = _xy(start, "--start"), _xy(goal, "--goal")
+        _not_inputs([("MAP", map_file)], [("--out", out)])
         _output_file(out, "--out")
         scenario = convert(
             map_file, begin, end, name=name, tolerance=tolerance, resolution=resolution
         )
-        write_json(out, scenario)
+        with _writing("--out"):
+            write_json(out, scenario)
         typer.echo(
-            f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
-            f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
-            f"max_steps {scenario['max_steps']}, model {scenario['model']}"
+            printable(
+                f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
+                f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
+                f"max_steps {scenario['max_steps']}, model {scenario['model']}"
+            )
         )
 
 
@@ -622,11 +746,13 @@ def field_map(
             chosen = _params_of(solved, result)
             # The field the result's path followed: a solve's --model may override the file's.
             spec = spec.with_model(_spec_model(solved, spec))
+        _not_inputs([("SCENARIO", scenario), ("--result", result)], [("--plot", plot)])
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
-        save(field_figure(spec, chosen), plot)
-        typer.echo(f"wrote {plot}")
+        with _writing("--plot"):
+            save(field_figure(spec, chosen), plot)
+        typer.echo(printable(f"wrote {plot}"))
 
 
 @app.command("plot")
@@ -641,14 +767,18 @@ def plot_result(
 
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
 
-        save(result_figure(data, spec), out)
-        typer.echo(f"wrote {out}")
+        with _writing("--out"):
+            save(result_figure(data, spec), out)
+        typer.echo(printable(f"wrote {out}"))
 
 
-@app.command("compare")
+@app.command(
+    "compare", short_help="The paper's Fig. 3 beside its Fig. 5: poor and optimised parameters."
+)
 def compare_figure(
     result: ResultArg,
     params: Annotated[str, typer.Option(help="The poor parameters: 7 values or name=value.")],
@@ -663,6 +793,7 @@ def compare_figure(
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
         poor = _params_from_text(params)
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import comparison_figure, save
 
@@ -670,8 +801,9 @@ def compare_figure(
         figure = comparison_figure(
             spec, navigate(spec, poor).points, data["path"], params=(poor, good)
         )
-        save(figure, out)
-        typer.echo(f"wrote {out}")
+        with _writing("--out"):
+            save(figure, out)
+        typer.echo(printable(f"wrote {out}"))
 
 
 @app.command()
@@ -690,6 +822,12 @@ def pareto(
 ):
     """The Pareto front of length, smoothness and safety (NSGA-II), feasible paths only."""
     with _reported():
+        _seed(seed)
+        _at_most(seeds, MAX_SEEDS, "--seeds")
+        _at_most(pop_size, MAX_POPULATION, "--pop-size")
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario)], _in_dir(out, FRONT_FILES, "--out"))
         from navopt.files import write_json
         from navopt.pareto import front_to_json, pareto_study, run_pareto
         from navopt.scenario import Scenario
@@ -707,12 +845,15 @@ def pareto(
             result = pareto_study(spec, range(seed, seed + seeds), **settings)
         out.mkdir(parents=True, exist_ok=True)
         document = front_to_json(result)
-        write_json(out / "front.json", document)
+        with _writing("--out"):
+            write_json(out / FRONT_FILES[0], document)
         if result.front:
             from navopt.plot import front_figure, save
 
             paths = [p.path for p in result.front]
-            save(front_figure(result.objectives, paths=paths, scenario=spec), out / "front.png")
+            figure = front_figure(result.objectives, paths=paths, scenario=spec)
+            with _writing("--out"):
+                save(figure, out / FRONT_FILES[1])
         if as_json:
             typer.echo(json.dumps(document))
         else:
@@ -724,8 +865,10 @@ def pareto(
                     f"std {document['hypervolume_std']:.4g})"
                 )
             typer.echo(
-                f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
-                f"hypervolume {hv:.4g}{extra}; wrote {out / 'front.json'}"
+                printable(
+                    f"{spec.name}: {len(result.front)} non-dominated feasible paths, "
+                    f"hypervolume {hv:.4g}{extra}; wrote {out / FRONT_FILES[0]}"
+                )
             )
 
 
@@ -774,6 +917,11 @@ def study(
     """Many runs (scenarios x algorithms and planners x runs), stored as they finish, then a
     report."""
     with _reported():
+        _at_most(runs, MAX_RUNS, "--runs")
+        _budget(budget)
+        _at_most(workers, MAX_WORKERS, "--workers")
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
         from navopt.report import write_report
         from navopt.study import PAPER_OPTIONS, StudyDefinition, paper_scenarios, run_study
 
@@ -794,6 +942,10 @@ def study(
             raise UsageProblem(
                 "--planner-option, --budget, --clearance and --simplify need a --planner"
             )
+        _not_inputs(
+            [("SCENARIO", path) for path in scenarios],
+            [("--store", store), ("--out", out), *_in_dir(out, REPORT_FILES, "--out")],
+        )
         _output_file(store, "--store")
         _output_dir(out, "--out")
         definition = StudyDefinition.build(
@@ -813,9 +965,10 @@ def study(
                 definition, store, workers=workers, scheduler=scheduler, progress=report
             )
         out.mkdir(parents=True, exist_ok=True)
-        write_report(store, out)
-        typer.echo(outcome.summary())
-        typer.echo(f"report: {out / 'table.md'}")
+        with _writing("--out"):
+            write_report(store, out)
+        typer.echo(printable(outcome.summary()))
+        typer.echo(printable(f"report: {out / REPORT_FILES[0]}"))
 
 
 @contextmanager
