@@ -7,9 +7,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
+
+from navopt import limits
 
 # Parts (and holes) smaller than this fraction of the map's area are slivers of the repair.
 SLIVER = 1e-9
@@ -31,18 +34,13 @@ class MapShapes:
     bounds: tuple[float, float, float, float]
 
 
-def read_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise MapError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+def read_bytes(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> bytes:
+    """A regular file of at most `limit` bytes (a FIFO or a device is refused unread)."""
+    return limits.read_bytes(path, MapError, limit)
 
 
-def read_text(path: Path) -> str:
-    try:
-        return read_bytes(path).decode("utf-8")
-    except UnicodeDecodeError:
-        raise MapError(f"{path}: not a UTF-8 text file") from None
+def read_text(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> str:
+    return limits.read_text(path, MapError, limit)
 
 
 def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
@@ -54,15 +52,32 @@ def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
     sliver = SLIVER * (xmax - xmin) * (ymax - ymin)
     grid = 10.0 ** math.floor(math.log10(PRECISION * max(xmax - xmin, ymax - ymin)))
     areas = [part for shape in shapes for part in _polygonal(shapely.make_valid(shape))]
-    merged = shapely.set_precision(shapely.union_all(areas), grid) if areas else Polygon()
     out = []
-    for poly in _polygonal(merged):
+    for poly in _merged(areas, grid):
         poly = shapely.simplify(poly, 0.0, preserve_topology=True)
         holes = [h for h in poly.interiors if Polygon(h).area > sliver]
         poly = Polygon(poly.exterior, holes)
         if poly.area > sliver:
             out.append(poly)
     return out
+
+
+def _merged(areas: list[Polygon], grid: float) -> list[Polygon]:
+    """The union of valid polygons, snapped to `grid`. Where they are already disjoint and stay
+    so once snapped one by one (a grid map's cell groups, scattered shapes), that is the list
+    itself: the overlay of everything with everything (10 s for a 512² noise map) is skipped."""
+    if not areas:
+        return []
+    snapped = shapely.set_precision(np.array(areas, dtype=object), grid)
+    if _disjoint(snapped):
+        return [p for part in snapped for p in _polygonal(part)]
+    return _polygonal(shapely.set_precision(shapely.union_all(areas), grid))
+
+
+def _disjoint(polygons: np.ndarray) -> bool:
+    """Whether no two of the polygons intersect (touching counts as intersecting)."""
+    left, right = shapely.STRtree(polygons).query(polygons, predicate="intersects")
+    return bool(np.all(left == right))
 
 
 def _polygonal(geom: BaseGeometry) -> list[Polygon]:

@@ -1,0 +1,217 @@
+"""navopt's input limits in one place, and the bounded readers that enforce them.
+
+Every reader checks its input against these before the expensive step (parsing, decoding,
+allocating a grid, building polygons), so that a hostile or huge file is refused within seconds
+with one line naming the file, the limit and how to raise it, instead of running for minutes
+or out of memory. A limit is raised with the environment variable it names (docs/import.md,
+docs/scenarios.md, "Limits"); `max_steps`, a scenario key, has its own bound in navopt.scenario.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import reprlib
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Limit:
+    """A documented bound: its default, the variable that raises it, and what it counts."""
+
+    default: int | float
+    variable: str
+    unit: str
+
+    def get(self, error: type[Exception]) -> int | float:
+        """The limit in force: the variable's value if set (a bad one raised as `error`)."""
+        raw = os.environ.get(self.variable)
+        if raw is None:
+            return self.default
+        try:
+            value = float(raw)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise error(f"{self.variable}={shown(raw)}: must be a positive number")
+        return int(value) if isinstance(self.default, int) else value
+
+    def check(self, count: float, source: object, what: str, error: type[Exception]) -> None:
+        """Raise `error` naming the file, what is too large, the limit and how to raise it."""
+        limit = self.get(error)
+        if count > limit:
+            raise error(
+                f"{source}: {what}: {_count(count)} {self.unit}, over the limit of "
+                f"{_count(limit)} (raise with {self.variable}=N)"
+            )
+
+
+def _count(n: float) -> str:
+    return f"{n:,}" if isinstance(n, int) else f"{n:,g}"
+
+
+FILE_BYTES = Limit(64 * 2**20, "NAVOPT_MAX_FILE_BYTES", "bytes")  # a scenario or map file
+YAML_BYTES = Limit(2**20, "NAVOPT_MAX_YAML_BYTES", "bytes")  # a ROS map.yaml
+JSON_DEPTH = Limit(64, "NAVOPT_MAX_JSON_DEPTH", "levels")  # nested arrays and objects
+INT_DIGITS = Limit(20, "NAVOPT_MAX_INT_DIGITS", "digits")  # one integer in a JSON file
+VERTICES = Limit(2_000_000, "NAVOPT_MAX_VERTICES", "vertices")  # all obstacles of a scenario
+EDGES = Limit(1_000_000, "NAVOPT_MAX_EDGES", "edges")  # a grid map's outline, before building it
+CELLS = Limit(4096 * 4096, "NAVOPT_MAX_CELLS", "cells")  # a grid map or a ROS image's pixels
+COORDINATE = 1e12  # the largest |coordinate| (and parameter bound) a scenario or map may hold
+FITNESS = 1e100  # the largest eq. 12 fitness a path may get: every term and sum stays finite
+
+ALL = {
+    "file size": FILE_BYTES,
+    "ROS YAML size": YAML_BYTES,
+    "JSON nesting depth": JSON_DEPTH,
+    "integer digits": INT_DIGITS,
+    "scenario vertices": VERTICES,
+    "grid map edges": EDGES,
+    "grid cells / image pixels": CELLS,
+}
+
+# Values in error messages are shown through this: a user's value is never formatted unbounded
+# (a YAML alias bomb expands to gigabytes), and control characters come out escaped.
+_SHOWN = reprlib.Repr()
+_SHOWN.maxlevel, _SHOWN.maxstring, _SHOWN.maxother = 2, 48, 48
+_SHOWN.maxtuple = _SHOWN.maxlist = _SHOWN.maxdict = _SHOWN.maxset = 4
+
+
+def shown(value: object) -> str:
+    """repr(value), cut short: at most a few items of a list and 48 characters of a string."""
+    return _SHOWN.repr(value)
+
+
+def shown_text(text: str, most: int = 200) -> str:
+    """Text for a message line (a file name, a parser's message): control characters escaped,
+    so no newline or ANSI code reaches the terminal, and the middle cut out past `most`."""
+    if len(text) > most:
+        text = f"{text[: most // 2]}...{text[-most // 2 :]}"
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def regular_file(path: str | Path, error: type[Exception], limit: Limit = FILE_BYTES) -> int:
+    """Open `path` for reading if it is a regular file within `limit` bytes; its descriptor.
+    A FIFO or a device is refused at once, never read (stat first, then open without
+    blocking, then check that what was opened is the file that was checked)."""
+    try:
+        _regular(path, os.stat(path).st_mode, error)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise error(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    try:
+        after = os.fstat(fd)
+        _regular(path, after.st_mode, error)  # not swapped for a FIFO between stat and open
+        limit.check(after.st_size, path, "file size", error)
+    except BaseException:
+        os.close(fd)
+        raise
+    os.set_blocking(fd, True)
+    return fd
+
+
+def _regular(path: str | Path, mode: int, error: type[Exception]) -> None:
+    if not stat.S_ISREG(mode):
+        raise error(f"{path}: cannot read file: it is {_kind(mode)}, not a regular file")
+
+
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "something else"
+
+
+def read_bytes(path: str | Path, error: type[Exception], limit: Limit = FILE_BYTES) -> bytes:
+    """The whole of a regular file of at most `limit` bytes (regular_file's checks)."""
+    fd = regular_file(path, error, limit)
+    most = limit.get(error)
+    with os.fdopen(fd, "rb") as file:
+        try:
+            data = file.read(most + 1)
+        except OSError as exc:
+            raise error(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    limit.check(len(data), path, "file size", error)  # it may have grown after the check
+    return data
+
+
+def read_text(path: str | Path, error: type[Exception], limit: Limit = FILE_BYTES) -> str:
+    try:
+        return read_bytes(path, error, limit).decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a UTF-8 text file") from None
+
+
+# A JSON token that opens or closes a level, or a string (skipped whole, brackets inside it
+# do not count); the scan is linear, done in C by the regex engine.
+_JSON_LEVELS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def json_depth(text: str) -> int:
+    """The deepest nesting of arrays and objects in a JSON text (brackets inside strings are not
+    counted; an unbalanced text gives what json.loads will then refuse)."""
+    depth = deepest = 0
+    for token in _JSON_LEVELS.findall(text):
+        if token in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif token in "]}":
+            depth -= 1
+    return deepest
+
+
+class _Refused(Exception):
+    """Raised from json's number hooks; turned into the caller's error type."""
+
+
+def _int_parser(source: object, error: type[Exception]):
+    most = INT_DIGITS.get(error)
+
+    def parse_int(text: str) -> int:
+        if len(text.lstrip("-")) > most:
+            INT_DIGITS.check(len(text.lstrip("-")), source, "an integer", error)
+        return int(text)
+
+    return parse_int
+
+
+def _parse_constant(name: str):
+    raise _Refused(f"{name} is not a JSON number (only finite numbers are)")
+
+
+def _parse_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999
+        raise _Refused(f"the number {shown(text)} is not finite")
+    return value
+
+
+def load_json(path: str | Path, error: type[Exception], *, finite: bool = True):
+    """A JSON file parsed within the limits: a regular file of at most FILE_BYTES, nested at most
+    JSON_DEPTH deep, integers of at most INT_DIGITS digits, and, if `finite`, only finite
+    numbers (no NaN, Infinity or 1e999; a caller whose schema refuses them naming the field
+    passes finite=False). Every refusal is raised as `error` naming the file."""
+    text = read_text(path, error)
+    depth = json_depth(text)
+    JSON_DEPTH.check(depth, path, "nesting depth", error)
+    hooks = {"parse_float": _parse_float, "parse_constant": _parse_constant} if finite else {}
+    try:
+        return json.loads(text, parse_int=_int_parser(path, error), **hooks)
+    except json.JSONDecodeError as exc:
+        raise error(
+            f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from None
+    except _Refused as exc:
+        raise error(f"{path}: {exc}") from None
+    except RecursionError:  # deeper than the interpreter allows, if the limit was raised so far
+        raise error(f"{path}: nesting depth {depth:,} is deeper than Python can parse") from None
