@@ -7,7 +7,6 @@ print it on one line and exit with status 2.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -27,6 +26,7 @@ from pydantic import (
 )
 from shapely.geometry import LinearRing, Point, Polygon
 
+from navopt import limits
 from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
 from navopt.spatial import EdgeGrid, build_grid, cell_size
 from navopt.workspace import Edges, pack_edges
@@ -39,6 +39,9 @@ DEFAULT_WEIGHTS: dict[str, float] = {
     "safety_distance": 10.0,  # w4, on f4 = 1/D1
 }
 DEFAULT_TOLERANCE = 0.5
+# A workspace side must be at least this fraction of its largest |coordinate|: below it, float
+# round-off is a visible part of the shapes (and GEOS's noding fails on it).
+RESOLVABLE = 1e-9
 DEFAULT_MAX_STEPS = 200
 MODELS = ("paper", "guided")  # the field the robot follows: eqs. 1-8, or navopt.guide
 
@@ -48,7 +51,10 @@ class ScenarioError(ValueError):
 
 
 Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]  # for pydantic schemas
-XY = tuple[Finite, Finite]
+# Coordinates and parameter bounds within ±limits.COORDINATE: at 1e308 a difference of two is
+# inf and GEOS's noding fails; 1e12 keeps a millimetre's precision on a 1e9 m map.
+Bounded = Annotated[Finite, Field(ge=-limits.COORDINATE, le=limits.COORDINATE)]
+XY = tuple[Bounded, Bounded]
 Ring = list[XY]
 
 
@@ -77,14 +83,14 @@ class _ScenarioFile(BaseModel):
 
     name: Annotated[str, Strict(), Field(min_length=1)]
     description: Annotated[str, Strict()] = ""
-    bounds: tuple[Finite, Finite, Finite, Finite]
+    bounds: tuple[Bounded, Bounded, Bounded, Bounded]
     start: XY
     goal: XY
     obstacles: list[Obstacle]
-    tolerance: Finite = Field(default=DEFAULT_TOLERANCE, gt=0)
+    tolerance: Bounded = Field(default=DEFAULT_TOLERANCE, gt=0)
     max_steps: Annotated[int, Strict()] = Field(default=DEFAULT_MAX_STEPS, gt=0, le=100_000)
     weights: dict[str, Annotated[Finite, Field(ge=0)]] = Field(default_factory=dict)
-    param_bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
+    param_bounds: dict[str, tuple[Bounded, Bounded]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
     model: Literal[MODELS] = "paper"
 
@@ -93,6 +99,14 @@ class _ScenarioFile(BaseModel):
     def _ordered(cls, b):
         if not (b[0] < b[2] and b[1] < b[3]):
             raise ValueError("must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax")
+        width, height = b[2] - b[0], b[3] - b[1]
+        magnitude = max(map(abs, b))
+        if not (width * height > 0 and min(width, height) >= RESOLVABLE * magnitude):
+            raise ValueError(
+                f"a {width:g} × {height:g} workspace is too small to hold shapes at coordinates "
+                f"of {magnitude:g} (each side must be at least {RESOLVABLE:g} of them, "
+                "and the area above zero)"
+            )
         return b
 
     @field_validator("weights")
@@ -139,6 +153,46 @@ def _ring(ring: list[tuple[float, float]], where: str) -> LinearRing:
     if not Polygon(linear).area > 0:
         raise _Located(where, "ring has zero area")
     return linear
+
+
+def _vertex_count(obstacles: Any) -> int:
+    """The vertices of a file's obstacles, counted before they are validated (wrong types count
+    nothing here; validation refuses them)."""
+    if not isinstance(obstacles, list):
+        return 0
+    count = 0
+    for obstacle in obstacles:
+        if isinstance(obstacle, dict):
+            rings = [obstacle.get("shell"), *(obstacle.get("holes") or [])]
+            count += sum(len(r) for r in rings if isinstance(r, list))
+        elif isinstance(obstacle, list):
+            count += len(obstacle)
+    return count
+
+
+def _check_fitness_ceiling(spec: _ScenarioFile) -> None:
+    """Refuse weights and parameter bounds under which eq. 12 could overflow: the largest fitness
+    any path can get (an unfinished path, eq. 11's 2.5·max_steps steps of the longest step, plus
+    the guided model's remaining distance, under 10⁶ times the bounds' perimeter; at most
+    max_steps reversals; the floors of d_min and D1) must stay below limits.FITNESS."""
+    from navopt.metrics import D_MIN_FLOOR
+
+    weights = {**DEFAULT_WEIGHTS, **spec.weights}
+    bounds = {**_default_bounds(spec.tolerance), **spec.param_bounds}
+    xmin, ymin, xmax, ymax = spec.bounds
+    longest = 2.5 * spec.max_steps * bounds["step"][1] + 2e6 * ((xmax - xmin) + (ymax - ymin))
+    ceiling = (
+        weights["length"] * longest
+        + weights["smoothness"] * spec.max_steps
+        + weights["min_distance"] / D_MIN_FLOOR
+        + weights["safety_distance"] / min(bounds["d1"][0], D_MIN_FLOOR)
+    )
+    if not ceiling <= limits.FITNESS:
+        raise _Located(
+            "weights",
+            f"a path's fitness (eq. 12) could reach {ceiling:.3g}, over the limit of "
+            f"{limits.FITNESS:g}: lower the weights (or raise param_bounds.d1's low bound)",
+        )
 
 
 def _polygon(obstacle: Ring | _HoledObstacle, index: int) -> Polygon:
@@ -198,18 +252,8 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         source = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(f"{source}: cannot read file: {exc.strerror or exc}") from None
-        except UnicodeDecodeError:
-            raise ScenarioError(f"{source}: not a UTF-8 text file") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(
-                f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
-            ) from None
+        # NaN and 1e999 are read as floats: the schema refuses them naming the field
+        data = limits.load_json(source, ScenarioError, finite=False)
         return cls.from_dict(data, source=source)
 
     @classmethod
@@ -218,8 +262,11 @@ class Scenario:
             raise ScenarioError(
                 f"{source}: top level must be a JSON object, got {type(data).__name__}"
             )
+        limits.VERTICES.check(_vertex_count(data.get("obstacles")), source, "obstacles",
+                              ScenarioError)  # fmt: skip
         try:
             spec = _ScenarioFile.model_validate(data)
+            _check_fitness_ceiling(spec)
             obstacles = _check_geometry(spec)
         except ValidationError as exc:
             raise ScenarioError(f"{source}: {describe_validation_error(exc)}") from None
