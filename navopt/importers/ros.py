@@ -13,87 +13,152 @@ high covers origin + R(yaw)·[i, i+1]·res × [h−j−1, h−j]·res, R the rot
 from __future__ import annotations
 
 import math
+import os
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
+from navopt import limits
 from navopt.importers.base import MapError, MapShapes, read_text
-from navopt.importers.grid import grid_shapes
+from navopt.importers.grid import grid_shapes, scaled_matrix
+from navopt.limits import shown, shown_text
 
 MODES = ("trinary", "scale", "raw")
 # Pillow modes read as map_server's SDL surfaces: channels, and whether the last one is alpha.
 _CHANNELS = {"L": (1, False), "LA": (2, True), "RGB": (3, False), "RGBA": (4, True)}
 
 
+class _NoAliases(yaml.SafeLoader):
+    """The safe loader without aliases: `*name` can repeat a node without bound (an alias bomb
+    of 437 bytes expands to gigabytes), and map_server's files never use them."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise MapError(
+                f"{self.name}: line {mark.line + 1}: YAML aliases (*name) are not accepted"
+            )
+        return super().compose_node(parent, index)
+
+
 def read(path: Path, resolution: float | None) -> MapShapes:
+    loader = _NoAliases(read_text(path, limits.YAML_BYTES))
+    loader.name = str(path)
     try:
-        meta = yaml.safe_load(read_text(path))
+        meta = loader.get_single_data()
     except yaml.YAMLError as exc:
-        raise MapError(f"{path}: invalid YAML: {str(exc).splitlines()[0]}") from None
+        raise MapError(f"{path}: invalid YAML: {_first_line(exc)}") from None
+    except RecursionError:
+        raise MapError(f"{path}: invalid YAML: nested too deep") from None
+    finally:
+        loader.dispose()
     if not isinstance(meta, dict):
         raise MapError(f"{path}: must be a YAML mapping (map_server's map.yaml)")
     for key in ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"):
         if key not in meta:
             raise MapError(f"{path}: {key}: missing required key")
-    res = _number(path, meta, "resolution") if resolution is None else resolution
-    if not res > 0:
-        raise MapError(f"{path}: resolution: must be > 0, got {res}")
+    file_res = _number(path, meta, "resolution")
+    if not file_res > 0:
+        raise MapError(f"{path}: resolution: must be > 0, got {file_res}")
     origin = meta["origin"]
     if not (isinstance(origin, list) and len(origin) == 3 and all(map(_is_number, origin))):
-        raise MapError(f"{path}: origin: must be [x, y, yaw], got {origin!r}")
+        raise MapError(f"{path}: origin: must be [x, y, yaw], got {shown(origin)}")
     negate = meta["negate"]
     if negate not in (0, 1):  # True and False are 1 and 0
-        raise MapError(f"{path}: negate: must be 0 or 1, got {negate!r}")
+        raise MapError(f"{path}: negate: must be 0 or 1, got {shown(negate)}")
     occupied, free = (_threshold(path, meta, key) for key in ("occupied_thresh", "free_thresh"))
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
-        raise MapError(f"{path}: mode: must be one of {', '.join(MODES)}, got {mode!r}")
+        raise MapError(f"{path}: mode: must be one of {', '.join(MODES)}, got {shown(mode)}")
+    # --resolution rescales the whole map frame: the origin is in metres of the file's scale
+    res = file_res if resolution is None else resolution
+    x0, y0 = (float(v) * res / file_res for v in origin[:2])
+    yaw = float(origin[2])
 
-    pixels, has_alpha = _pixels(path, meta["image"])
+    with _image(path, meta["image"]) as (img, name):
+        height, width = img.height, img.width
+        option = "resolution" if resolution is None else "--resolution"
+        cos, sin = math.cos(yaw), math.sin(yaw)
+        # cell units (col, −row) → (col, h − row)·res, rotated by yaw, moved to the origin
+        matrix = scaled_matrix(
+            path,
+            (res * cos, -res * sin, res * sin, res * cos),
+            (x0 - height * res * sin, y0 + height * res * cos),
+            (width, height),
+            option,
+        )
+        pixels, has_alpha = _pixels(path, img, name)
     channels = pixels if (mode == "trinary" or not has_alpha) else pixels[..., :-1]
-    mean = channels.sum(axis=-1) / channels.shape[-1]
-    if negate:
-        mean = 255 - mean
+    # integer sums (exact); the mean's comparisons below are those of map_server's floats
+    total = channels.sum(axis=-1, dtype=np.uint16)
+    count = channels.shape[-1]
     if mode == "raw":
-        blocked = np.floor(mean) != 0
+        blocked = (255 * count - total if negate else total) >= count  # floor(mean) != 0
     else:
+        mean = total / count
+        if negate:
+            mean = 255 - mean
         occupancy = (255 - mean) / 255.0
         blocked = ~((occupancy < free) & ~(occupancy > occupied))
-    height, width = blocked.shape
-    x0, y0, yaw = map(float, origin)
-    cos, sin = math.cos(yaw), math.sin(yaw)
-    # cell units (col, −row) → (col, h − row)·res, rotated by yaw, moved to the origin
-    matrix = (res * cos, -res * sin, res * sin, res * cos)
-    matrix += (x0 - height * res * sin, y0 + height * res * cos)
-    shapes = grid_shapes(blocked, matrix)
+        del mean, occupancy
+    del pixels, channels, total
+    shapes = grid_shapes(blocked, matrix, path)
     corners = np.array([[0, 0], [width, 0], [0, height], [width, height]], dtype=float) * res
     xs = x0 + corners[:, 0] * cos - corners[:, 1] * sin
     ys = y0 + corners[:, 0] * sin + corners[:, 1] * cos
     return MapShapes(shapes, (xs.min(), ys.min(), xs.max(), ys.max()))
 
 
-def _pixels(path: Path, image: object) -> tuple[np.ndarray, bool]:
-    """The image beside the YAML as a (rows, cols, channels) array, and whether it has alpha."""
+@contextmanager
+def _image(path: Path, image: object) -> Iterator[tuple[Image.Image, str]]:
+    """The image beside the YAML, opened but not decoded (Pillow reads only the header), once
+    it is known to be a regular file, within the file size, and within the pixel limits."""
     if not isinstance(image, str) or not image:
-        raise MapError(f"{path}: image: must be a file name, got {image!r}")
+        raise MapError(f"{path}: image: must be a file name, got {shown(image)}")
     file = path.parent / image
+    name = shown_text(str(file))
+    if not file.exists():
+        raise MapError(f"{path}: image: {name} not found")
+    fd = limits.regular_file(file, MapError)
     try:
-        with Image.open(file) as img:
-            img.load()
-            if img.mode == "1":
-                img = img.convert("L")
-            elif img.mode == "P":
-                img = img.convert("RGBA" if "transparency" in img.info else "RGB")
-    except FileNotFoundError:
-        raise MapError(f"{path}: image: {file} not found") from None
-    except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
-        raise MapError(f"{path}: image: cannot read {file}: {exc}") from None
+        with os.fdopen(fd, "rb") as stream, warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            try:
+                img = Image.open(stream)
+            except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+                raise MapError(f"{path}: image: {name}: {_first_line(exc)}") from None
+            except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
+                raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
+            with img:
+                limits.CELLS.check(img.width * img.height, name, "image", MapError)
+                yield img, name
+    except OSError as exc:
+        raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
+
+
+def _pixels(path: Path, img: Image.Image, name: str) -> tuple[np.ndarray, bool]:
+    """The image as a (rows, cols, channels) uint8 array, and whether it has alpha."""
+    try:
+        img.load()
+        if img.mode == "1":
+            img = img.convert("L")
+        elif img.mode == "P":
+            img = img.convert("RGBA" if "transparency" in img.info else "RGB")
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
     if img.mode not in _CHANNELS:
-        raise MapError(f"{path}: image: {file} has pixel mode {img.mode}; 8-bit images only")
+        raise MapError(f"{path}: image: {name} has pixel mode {img.mode}; 8-bit images only")
     count, has_alpha = _CHANNELS[img.mode]
-    return np.asarray(img, dtype=np.float64).reshape(img.height, img.width, count), has_alpha
+    return np.asarray(img, dtype=np.uint8).reshape(img.height, img.width, count), has_alpha
+
+
+def _first_line(exc: BaseException) -> str:
+    return shown_text(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
 
 
 def _is_number(value: object) -> bool:
@@ -103,7 +168,7 @@ def _is_number(value: object) -> bool:
 def _number(path: Path, meta: dict, key: str) -> float:
     value = meta[key]
     if not _is_number(value):
-        raise MapError(f"{path}: {key}: must be a finite number, got {value!r}")
+        raise MapError(f"{path}: {key}: must be a finite number, got {shown(value)}")
     return float(value)
 
 
