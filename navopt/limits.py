@@ -62,6 +62,10 @@ VERTICES = Limit(2_000_000, "NAVOPT_MAX_VERTICES", "vertices")  # all obstacles 
 EDGES = Limit(1_000_000, "NAVOPT_MAX_EDGES", "edges")  # a grid map's outline, before building it
 CELLS = Limit(4096 * 4096, "NAVOPT_MAX_CELLS", "cells")  # a grid map or a ROS image's pixels
 COORDINATE = 1e12  # the largest |coordinate| (and parameter bound) a scenario or map may hold
+SMALLEST = 1e-6  # the smallest side of a workspace and cell of a grid map
+# A workspace side or a grid cell must be at least this fraction of the largest |coordinate|:
+# below it, float round-off is a visible part of the shapes (and GEOS's noding fails on it).
+RESOLVABLE = 1e-9
 FITNESS = 1e100  # the largest eq. 12 fitness a path may get: every term and sum stays finite
 
 ALL = {

@@ -63,18 +63,26 @@ def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
 
 
 def _merged(areas: list[Polygon], grid: float) -> list[Polygon]:
-    """The union of valid polygons, snapped to `grid`. Where they are already disjoint and stay
-    so once snapped one by one (a grid map's cell groups, scattered shapes), that is the list
-    itself: the overlay of everything with everything (10 s for a 512² noise map) is skipped."""
+    """The union of valid polygons, snapped to `grid`: where they stay disjoint once snapped one
+    by one (a grid map's cell groups, scattered shapes), the snapped polygons themselves."""
     if not areas:
         return []
     snapped = shapely.set_precision(np.array(areas, dtype=object), grid)
-    if _disjoint(snapped):
+    if disjoint(snapped):
         return [p for part in snapped for p in _polygonal(part)]
     return _polygonal(shapely.set_precision(shapely.union_all(areas), grid))
 
 
-def _disjoint(polygons: np.ndarray) -> bool:
+def union(polygons) -> BaseGeometry:
+    """shapely.union_all, without the overlay of everything with everything (10-30 s for the
+    12,000 polygons of a 512² noise map) where the polygons are already disjoint."""
+    polygons = np.asarray(polygons, dtype=object)
+    if len(polygons) and disjoint(polygons):
+        return shapely.multipolygons(polygons)
+    return shapely.union_all(polygons)
+
+
+def disjoint(polygons: np.ndarray) -> bool:
     """Whether no two of the polygons intersect (touching counts as intersecting)."""
     left, right = shapely.STRtree(polygons).query(polygons, predicate="intersects")
     return bool(np.all(left == right))

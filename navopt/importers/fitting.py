@@ -24,6 +24,7 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label
 
+from navopt.importers.base import union
 from navopt.optimum import NoPathError, free_part, optimal_length
 from navopt.scenario import Scenario
 
@@ -62,7 +63,7 @@ def measure(scenario: Scenario) -> Measures:
 
 def _region(scenario: Scenario):
     """The part of the free region that holds the start; NoPathError if the goal is elsewhere."""
-    blocked = shapely.union_all(scenario.obstacles)
+    blocked = union(scenario.obstacles)
     part = free_part(scenario.bounds, blocked, scenario.start, scenario.goal)
     if part is None:
         raise NoPathError(f"goal {scenario.goal} cannot be reached from start {scenario.start}")

@@ -26,9 +26,6 @@ from navopt import limits
 from navopt.importers.base import MapError
 
 PINCH = 1 / 64  # cell units; a binary fraction, so the joints' vertices are exact
-# A cell must be at least this fraction of the map's largest |coordinate|: smaller, and float
-# round-off merges its corners (the scenario loader's bound on a workspace, navopt.scenario).
-RESOLVABLE = 1e-9
 EIGHT_NEIGHBOURS = np.ones((3, 3), dtype=bool)  # cells joined by a side or, with a joint, a corner
 
 
@@ -49,10 +46,11 @@ def scaled_matrix(
             f"±{limits.COORDINATE:g}"
         )
     cell = min(math.hypot(a, d), math.hypot(b, e))
-    if not cell >= RESOLVABLE * magnitude or cell == 0:
+    if not cell >= max(limits.SMALLEST, limits.RESOLVABLE * magnitude):
         raise MapError(
             f"{path}: {option}: a cell of {cell:.3g} at coordinates of {magnitude:.3g} is too "
-            f"small: its edges would collapse (a cell must be at least {RESOLVABLE:g} of them)"
+            f"small, its edges would collapse: a cell must be at least {limits.SMALLEST:g} "
+            f"and {limits.RESOLVABLE:g} of them"
         )
     return (a, b, d, e, *offset)
 
@@ -67,7 +65,7 @@ def outline_edges(blocked: np.ndarray) -> int:
     around = a + b + c + d
     corners = np.count_nonzero(around & 1)  # 1 or 3 blocked
     diagonal = np.count_nonzero((around == 2) & (a == d))
-    return corners + 4 * diagonal
+    return int(corners + 4 * diagonal)
 
 
 def grid_shapes(

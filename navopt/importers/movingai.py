@@ -22,7 +22,7 @@ BLOCKED = frozenset("@OTW")
 _KIND = np.full(256, 2, dtype=np.uint8)  # per byte: 0 free, 1 blocked, 2 unknown
 _KIND[[ord(c) for c in FREE]] = 0
 _KIND[[ord(c) for c in BLOCKED]] = 1
-_SIZE = re.compile(rb"[0-9]{1,12}")  # ASCII digits only ('²' is a digit to str.isdigit)
+_SIZE = re.compile(rb"[0-9]{1,20}")  # ASCII digits only ('²' is a digit to str.isdigit)
 
 
 def read(path: Path, resolution: float | None) -> MapShapes:
@@ -37,7 +37,7 @@ def read(path: Path, resolution: float | None) -> MapShapes:
     if list(header) != ["type", "height", "width", "map"]:
         raise MapError(f"{path}: header must be the lines 'type', 'height H', 'width W', 'map'")
     height, width = (_size(path, header, key) for key in ("height", "width"))
-    limits.CELLS.check(height * width, path, f"a {width} × {height} grid", MapError)
+    limits.CELLS.check(height * width, path, f"a grid of {width} × {height}", MapError)
     rows = lines[4:]
     while rows and not rows[-1].strip():
         rows.pop()
@@ -63,7 +63,7 @@ def _size(path: Path, header: dict, key: str) -> int:
     number, value = header[key]
     if not (_SIZE.fullmatch(value) and int(value) > 0):
         raise MapError(
-            f"{path}: line {number}: {key} must be a positive integer of at most 12 digits, "
+            f"{path}: line {number}: {key} must be a positive integer, "
             f"got {shown(value.decode('utf-8', 'replace'))}"
         )
     return int(value)

@@ -75,6 +75,8 @@ def read(path: Path, resolution: float | None) -> MapShapes:
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
         raise MapError(f"{path}: mode: must be one of {', '.join(MODES)}, got {shown(mode)}")
+    if not max(abs(origin[0]), abs(origin[1])) <= limits.COORDINATE:
+        raise MapError(f"{path}: origin: {shown(origin)} lies beyond ±{limits.COORDINATE:g}")
     # --resolution rescales the whole map frame: the origin is in metres of the file's scale
     res = file_res if resolution is None else resolution
     x0, y0 = (float(v) * res / file_res for v in origin[:2])
@@ -127,15 +129,17 @@ def _image(path: Path, image: object) -> Iterator[tuple[Image.Image, str]]:
     fd = limits.regular_file(file, MapError)
     try:
         with os.fdopen(fd, "rb") as stream, warnings.catch_warnings():
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            # navopt's own pixel limit (below) is the one that names how to raise it
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             try:
                 img = Image.open(stream)
-            except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+            except Image.DecompressionBombError as exc:
                 raise MapError(f"{path}: image: {name}: {_first_line(exc)}") from None
             except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
                 raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
             with img:
-                limits.CELLS.check(img.width * img.height, name, "image", MapError)
+                size = f"image {name} of {img.width} × {img.height} pixels"
+                limits.CELLS.check(img.width * img.height, path, size, MapError)
                 yield img, name
     except OSError as exc:
         raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
