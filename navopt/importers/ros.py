@@ -126,7 +126,10 @@ def _image(path: Path, image: object) -> Iterator[tuple[Image.Image, str]]:
     name = shown_text(str(file))
     if not file.exists():
         raise MapError(f"{path}: image: {name} not found")
-    fd = limits.regular_file(file, MapError)
+    try:
+        fd = limits.regular_file(file, MapError)
+    except MapError as exc:
+        raise MapError(f"{path}: image: {exc}") from None
     try:
         with os.fdopen(fd, "rb") as stream, warnings.catch_warnings():
             # navopt's own pixel limit (below) is the one that names how to raise it
