@@ -24,7 +24,7 @@ from pydantic import (
     ValidationError,
     field_validator,
 )
-from shapely.geometry import LinearRing, Point, Polygon
+from shapely.geometry import Point, Polygon
 
 from navopt import limits
 from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
@@ -131,22 +131,40 @@ class _Located(ValueError):
         self.where = where
 
 
-def _ring(ring: list[tuple[float, float]], where: str) -> LinearRing:
+def _vertex_problem(ring: list[tuple[float, float]]) -> str | None:
+    """What is wrong with a ring's vertices (too few, two in a row equal), if anything."""
     if len(ring) < 3:
-        raise _Located(where, f"needs at least 3 vertices, got {len(ring)}")
+        return f"needs at least 3 vertices, got {len(ring)}"
     for k in range(len(ring)):
         if ring[k] == ring[k - 1]:
-            what = (
-                "first and last vertex are equal (rings are not closed)"
-                if k == 0
-                else (f"vertices {k - 1} and {k} coincide")
-            )
-            raise _Located(where, what)
-    linear = LinearRing(ring)
-    if not linear.is_simple:
-        raise _Located(where, "ring is self-intersecting")
-    if not Polygon(linear).area > 0:
-        raise _Located(where, "ring has zero area")
+            if k == 0:
+                return "first and last vertex are equal (rings are not closed)"
+            return f"vertices {k - 1} and {k} coincide"
+    return None
+
+
+def _rings(rings: list[tuple[str, list]]) -> np.ndarray:
+    """The (where, vertices) rings as LinearRings, refused at the first that is bad: too few or
+    coinciding vertices, self-intersecting, zero area. The shapely checks run on all rings at
+    once (a 12,000-obstacle map in a fraction of a second, not seconds)."""
+    bad = next((k for k, (_, ring) in enumerate(rings) if _vertex_problem(ring)), len(rings))
+    good = [ring for _, ring in rings[:bad]]
+    if good:
+        coords = np.array([xy for ring in good for xy in ring], dtype=float)
+        index = np.repeat(np.arange(len(good)), [len(ring) for ring in good])
+        linear = shapely.linearrings(coords, indices=index)
+    else:
+        linear = np.empty(0, dtype=object)
+    simple = shapely.is_simple(linear)
+    area = shapely.area(shapely.polygons(linear))
+    failing = np.nonzero(~simple | ~(area > 0))[0]
+    if len(failing):
+        k = failing[0]
+        raise _Located(
+            rings[k][0], "ring has zero area" if simple[k] else "ring is self-intersecting"
+        )
+    if bad < len(rings):
+        raise _Located(rings[bad][0], _vertex_problem(rings[bad][1]))
     return linear
 
 
@@ -190,30 +208,42 @@ def _check_fitness_ceiling(spec: _ScenarioFile) -> None:
         )
 
 
-def _polygon(obstacle: Ring | _HoledObstacle, index: int) -> Polygon:
-    where = f"obstacles[{index}]"
-    if not isinstance(obstacle, _HoledObstacle):
-        return shapely.normalize(Polygon(_ring(obstacle, where)))
-    shell = _ring(obstacle.shell, f"{where}.shell")
-    holes = [_ring(h, f"{where}.holes[{k}]") for k, h in enumerate(obstacle.holes)]
-    poly = Polygon(shell, holes)
-    if not poly.is_valid:
-        # e.g. "Hole lies outside shell[3 5]", "Self-intersection[2 2]"
-        raise _Located(where, f"holes do not fit the shell: {shapely.is_valid_reason(poly)}")
-    return shapely.normalize(poly)
+def _polygons(obstacles: list[Ring | _HoledObstacle]) -> tuple[Polygon, ...]:
+    """The obstacles as normalised polygons, each ring checked by _rings, each obstacle with
+    holes checked to be a valid polygon."""
+    rings = []
+    for i, obstacle in enumerate(obstacles):
+        if isinstance(obstacle, _HoledObstacle):
+            rings.append((f"obstacles[{i}].shell", obstacle.shell))
+            rings += [(f"obstacles[{i}].holes[{k}]", h) for k, h in enumerate(obstacle.holes)]
+        else:
+            rings.append((f"obstacles[{i}]", obstacle))
+    linear = _rings(rings)
+    out = np.empty(len(obstacles), dtype=object)
+    plain = [i for i, o in enumerate(obstacles) if not isinstance(o, _HoledObstacle)]
+    first = np.cumsum([0] + [1 + len(getattr(o, "holes", ())) for o in obstacles])
+    out[plain] = shapely.polygons(linear[first[plain]])
+    for i in sorted(set(range(len(obstacles))) - set(plain)):
+        poly = Polygon(linear[first[i]], linear[first[i] + 1 : first[i + 1]])
+        if not poly.is_valid:
+            # e.g. "Hole lies outside shell[3 5]", "Self-intersection[2 2]"
+            reason = shapely.is_valid_reason(poly)
+            raise _Located(f"obstacles[{i}]", f"holes do not fit the shell: {reason}")
+        out[i] = poly
+    return tuple(shapely.normalize(out))
 
 
 def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
     """Checks that need the shapes: valid rings, start and goal in free space, a reachable goal."""
     xmin, ymin, xmax, ymax = spec.bounds
-    polygons = tuple(_polygon(ring, i) for i, ring in enumerate(spec.obstacles))
+    polygons = _polygons(spec.obstacles)
     for key in ("start", "goal"):
         x, y = getattr(spec, key)
         if not (xmin < x < xmax and ymin < y < ymax):
             raise _Located(key, f"({x}, {y}) is not strictly inside the bounds")
-        for i, poly in enumerate(polygons):
-            if poly.intersects(Point(x, y)):
-                raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{i}]")
+        hit = np.nonzero(shapely.intersects(np.array(polygons, dtype=object), Point(x, y)))[0]
+        if len(hit):
+            raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{hit[0]}]")
     step_hi = spec.param_bounds.get("step", (0.0, 0.0))[1]
     if step_hi > 2 * spec.tolerance:
         raise _Located(
