@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from navopt.cli import app
-from navopt.importers import MapError, import_map
+from navopt.importers import MapError, base, import_map
 from navopt.importers import grid as grid_reader
 from navopt.importers.base import disjoint
 from navopt.metrics import D_MIN_FLOOR, fitness_terms, weighted_fitness
@@ -179,7 +179,14 @@ def test_vertex_limit_is_checked_before_validation(monkeypatch):
 @given(st.integers(1, 14), st.integers(1, 14), st.floats(0, 1), st.integers(0, 2**32 - 1))
 def test_grid_outline_is_the_union_of_its_cells_and_counted_exactly(rows, cols, density, seed):
     blocked = np.random.default_rng(seed).random((rows, cols)) < density
-    shapes = grid_reader.grid_shapes(blocked, (1.0, 0.0, 0.0, 1.0, 0.0, 0.0))
+    identity = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    shapes = grid_reader.grid_shapes(blocked, identity)  # one overlay
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(grid_reader, "OVERLAY_PARTS", 0)  # group by group, as for a noise map
+        by_group = grid_reader.grid_shapes(blocked, identity)
+    assert sorted(shapely.normalize(p).wkt for p in by_group) == sorted(
+        shapely.normalize(p).wkt for p in shapes
+    )
     r, c = np.nonzero(blocked)
     cells = shapely.union_all(shapely.box(c, -r - 1.0, c + 1.0, -r * 1.0))
     found = shapely.union_all(shapes) if shapes else shapely.Polygon()
@@ -310,3 +317,22 @@ def test_mutated_maps_import_or_exit_2(tmp_path, case):
     out.unlink(missing_ok=True)
     path.write_bytes(content)
     assert_clean(*run(path, out), path, out)
+
+
+@pytest.mark.parametrize("spread", [3.0, 0.5])  # disjoint squares; overlapping ones
+def test_clean_polygons_skips_the_overlay_only_for_disjoint_shapes(spread, monkeypatch):
+    rng = np.random.default_rng(7)
+    corners = rng.integers(0, 40, (60, 2)) * spread
+    squares = list(shapely.box(corners[:, 0], corners[:, 1], corners[:, 0] + 1, corners[:, 1] + 1))
+    bounds = (-1.0, -1.0, 200.0, 200.0)
+    overlaid = base.clean_polygons(squares, bounds)
+    monkeypatch.setattr(base, "OVERLAY_PARTS", 0)
+    fast = base.clean_polygons(squares, bounds)
+    assert sorted(p.wkt for p in map(shapely.normalize, fast)) == sorted(
+        p.wkt for p in map(shapely.normalize, overlaid)
+    )
+    assert shapely.union_all(fast).equals(shapely.union_all(squares))
+    if spread == 3.0:
+        assert len(fast) == 60 and base.disjoint(np.array(fast, dtype=object))
+    else:
+        assert len(fast) < 60  # the overlapping squares were merged

@@ -19,6 +19,10 @@ SLIVER = 1e-9
 # Vertices are snapped to a power-of-ten grid near this fraction of the map's size, so that
 # transform round-off (SVG px to user units, a ROS map's yaw) gives 10.0, not 10.000000000000002.
 PRECISION = 1e-10
+# Up to this many polygons clean_polygons unions them in one overlay (a second at most) even when
+# they are disjoint: the overlay's order of the obstacles is the order maps were imported in
+# before, and the order of the edges is the order of the field's sums (their last bits).
+OVERLAY_PARTS = 2000
 
 
 class MapError(ValueError):
@@ -63,13 +67,15 @@ def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
 
 
 def _merged(areas: list[Polygon], grid: float) -> list[Polygon]:
-    """The union of valid polygons, snapped to `grid`: where they stay disjoint once snapped one
-    by one (a grid map's cell groups, scattered shapes), the snapped polygons themselves."""
+    """The union of valid polygons, snapped to `grid`. Past OVERLAY_PARTS polygons that stay
+    disjoint once snapped one by one (a noise map's cell groups), the snapped polygons
+    themselves, in their order: the same shapes without the overlay."""
     if not areas:
         return []
-    snapped = shapely.set_precision(np.array(areas, dtype=object), grid)
-    if disjoint(snapped):
-        return [p for part in snapped for p in _polygonal(part)]
+    if len(areas) > OVERLAY_PARTS:
+        snapped = shapely.set_precision(np.array(areas, dtype=object), grid)
+        if disjoint(snapped):
+            return [p for part in snapped for p in _polygonal(part)]
     return _polygonal(shapely.set_precision(shapely.union_all(areas), grid))
 
 

@@ -23,7 +23,7 @@ from shapely import affinity
 from shapely.geometry.base import BaseGeometry
 
 from navopt import limits
-from navopt.importers.base import MapError
+from navopt.importers.base import OVERLAY_PARTS, MapError
 
 PINCH = 1 / 64  # cell units; a binary fraction, so the joints' vertices are exact
 EIGHT_NEIGHBOURS = np.ones((3, 3), dtype=bool)  # cells joined by a side or, with a joint, a corner
@@ -75,10 +75,10 @@ def grid_shapes(
     `matrix` (a, b, d, e, xoff, yoff) of shapely.affinity.affine_transform. Refused before
     any is built if the outline would have more than limits.EDGES edges.
 
-    Each group of cells joined by sides or corners is unioned on its own (one shapely call per
-    size class of groups, in C): groups are disjoint, so this is the union of all cells, and a
-    map of many small groups (noise, scattered obstacles) costs linear time, not the overlay
-    of everything with everything."""
+    Past OVERLAY_PARTS groups of cells joined by sides or corners, each group is unioned on its
+    own (one shapely call per size class of groups, in C): groups are disjoint, so this is the
+    union of all cells, and a map of many small groups (noise, scattered obstacles) costs
+    linear time, not the overlay of everything with everything."""
     limits.EDGES.check(outline_edges(blocked), path, "outline", MapError)
     rows, cols = blocked.shape
     padded = np.zeros((rows, cols + 2), dtype=np.int8)
@@ -88,13 +88,16 @@ def grid_shapes(
     _, run_ends = np.nonzero(change == -1)  # the same row-major order as the starts
     if len(run_rows) == 0:
         return []
-    groups, _ = label(blocked, structure=EIGHT_NEIGHBOURS)
+    groups, count = label(blocked, structure=EIGHT_NEIGHBOURS)
     boxes = shapely.box(run_starts, -run_rows - 1.0, run_ends, -run_rows.astype(float))
     joints, joint_cells = _joints(blocked)
     pieces = np.concatenate([boxes, joints])
-    group = np.concatenate([groups[run_rows, run_starts], groups[joint_cells]])
-    merged = _union_by_group(pieces, group)
-    merged = shapely.multipolygons(shapely.simplify(merged, 0.0, preserve_topology=True))
+    if count <= OVERLAY_PARTS:  # one overlay is as fast, and gives the order it always gave
+        merged = shapely.simplify(shapely.union_all(pieces), 0.0, preserve_topology=True)
+    else:  # simplified group by group: on the whole (shared topology) it is quadratic
+        group = np.concatenate([groups[run_rows, run_starts], groups[joint_cells]])
+        merged = _union_by_group(pieces, group)
+        merged = shapely.multipolygons(shapely.simplify(merged, 0.0, preserve_topology=True))
     return list(shapely.get_parts(affinity.affine_transform(merged, matrix)))
 
 
