@@ -96,19 +96,19 @@ def read(path: Path, resolution: float | None) -> MapShapes:
         )
         pixels, has_alpha = _pixels(path, img, name)
     channels = pixels if (mode == "trinary" or not has_alpha) else pixels[..., :-1]
-    # integer sums (exact); the mean's comparisons below are those of map_server's floats
-    total = channels.sum(axis=-1, dtype=np.uint16)
+    # map_server's rule computed once per possible channel sum, then looked up per pixel: the
+    # same floats as pixel by pixel, without image-sized float arrays
     count = channels.shape[-1]
+    mean = np.arange(255 * count + 1) / count
+    if negate:
+        mean = 255 - mean
     if mode == "raw":
-        blocked = (255 * count - total if negate else total) >= count  # floor(mean) != 0
+        rule = np.floor(mean) != 0
     else:
-        mean = total / count
-        if negate:
-            mean = 255 - mean
         occupancy = (255 - mean) / 255.0
-        blocked = ~((occupancy < free) & ~(occupancy > occupied))
-        del mean, occupancy
-    del pixels, channels, total
+        rule = ~((occupancy < free) & ~(occupancy > occupied))
+    blocked = rule[channels.sum(axis=-1, dtype=np.uint16)]
+    del pixels, channels
     shapes = grid_shapes(blocked, matrix, path)
     corners = np.array([[0, 0], [width, 0], [0, height], [width, height]], dtype=float) * res
     xs = x0 + corners[:, 0] * cos - corners[:, 1] * sin
