@@ -336,3 +336,32 @@ def test_clean_polygons_skips_the_overlay_only_for_disjoint_shapes(spread, monke
         assert len(fast) == 60 and base.disjoint(np.array(fast, dtype=object))
     else:
         assert len(fast) < 60  # the overlapping squares were merged
+
+
+@pytest.mark.parametrize("mode", ["trinary", "scale", "raw"])
+@pytest.mark.parametrize("negate", [0, 1])
+def test_ros_pixels_are_read_as_map_server_reads_them(tmp_path, monkeypatch, mode, negate):
+    """The per-sum lookup gives, pixel by pixel, map_server's rule computed directly."""
+    from PIL import Image
+
+    from navopt.importers import ros
+
+    pixels = np.random.default_rng(3).integers(0, 256, (6, 7, 4)).astype(np.uint8)
+    pixels[0] = 0
+    pixels[1, :, :3] = [[1, 0, 0], [1, 1, 0], [1, 1, 1], [2, 0, 0], [0, 0, 0], [3, 0, 0], [0, 2, 1]]
+    pixels[2, :, :3] = 255 - pixels[1, :, :3]
+    Image.fromarray(pixels, "RGBA").save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text(
+        f"image: m.png\nresolution: 1.0\norigin: [0.0, 0.0, 0.0]\nnegate: {negate}\n"
+        f"occupied_thresh: 0.65\nfree_thresh: 0.196\nmode: {mode}\n"
+    )
+    seen = {}
+    monkeypatch.setattr(ros, "grid_shapes", lambda blocked, *_: seen.setdefault("b", blocked))
+    ros.read(tmp_path / "m.yaml", None)
+    for (row, col), blocked in np.ndenumerate(seen["b"]):
+        values = [float(v) for v in pixels[row, col]][: 4 if mode == "trinary" else 3]
+        mean = sum(values) / len(values)
+        mean = 255 - mean if negate else mean
+        occupancy = (255 - mean) / 255.0
+        free = occupancy < 0.196 and not occupancy > 0.65
+        assert blocked == (math.floor(mean) != 0 if mode == "raw" else not free), (row, col)
