@@ -27,6 +27,7 @@ from pydantic import (
 from shapely.geometry import Point, Polygon
 
 from navopt import limits
+from navopt.overlay import area_outside
 from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
 from navopt.spatial import EdgeGrid, build_grid, cell_size
 from navopt.workspace import Edges, pack_edges
@@ -362,9 +363,7 @@ class Scenario:
 
     @property
     def free_area(self) -> float:
-        xmin, ymin, xmax, ymax = self.bounds
-        box = shapely.box(xmin, ymin, xmax, ymax)
-        return float(box.difference(shapely.union_all(self.obstacles)).area)
+        return area_outside(shapely.box(*self.bounds), self.obstacles)
 
 
 def _obstacle_dict(poly: Polygon) -> list | dict:

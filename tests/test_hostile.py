@@ -22,8 +22,8 @@ from typer.testing import CliRunner
 from navopt.cli import app
 from navopt.importers import MapError, base, import_map
 from navopt.importers import grid as grid_reader
-from navopt.importers.base import disjoint
 from navopt.metrics import D_MIN_FLOOR, fitness_terms, weighted_fitness
+from navopt.overlay import disjoint
 from navopt.scenario import Scenario, ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -333,7 +333,7 @@ def test_clean_polygons_skips_the_overlay_only_for_disjoint_shapes(spread, monke
     )
     assert shapely.union_all(fast).equals(shapely.union_all(squares))
     if spread == 3.0:
-        assert len(fast) == 60 and base.disjoint(np.array(fast, dtype=object))
+        assert len(fast) == 60 and disjoint(np.array(fast, dtype=object))
     else:
         assert len(fast) < 60  # the overlapping squares were merged
 

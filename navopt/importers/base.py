@@ -13,6 +13,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from navopt import limits
+from navopt.overlay import disjoint
 
 # Parts (and holes) smaller than this fraction of the map's area are slivers of the repair.
 SLIVER = 1e-9
@@ -77,21 +78,6 @@ def _merged(areas: list[Polygon], grid: float) -> list[Polygon]:
         if disjoint(snapped):
             return [p for part in snapped for p in _polygonal(part)]
     return _polygonal(shapely.set_precision(shapely.union_all(areas), grid))
-
-
-def union(polygons) -> BaseGeometry:
-    """shapely.union_all, without the overlay of everything with everything (10-30 s for the
-    12,000 polygons of a 512² noise map) where the polygons are already disjoint."""
-    polygons = np.asarray(polygons, dtype=object)
-    if len(polygons) and disjoint(polygons):
-        return shapely.multipolygons(polygons)
-    return shapely.union_all(polygons)
-
-
-def disjoint(polygons: np.ndarray) -> bool:
-    """Whether no two of the polygons intersect (touching counts as intersecting)."""
-    left, right = shapely.STRtree(polygons).query(polygons, predicate="intersects")
-    return bool(np.all(left == right))
 
 
 def _polygonal(geom: BaseGeometry) -> list[Polygon]:

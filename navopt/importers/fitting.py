@@ -24,8 +24,8 @@ import shapely
 import skfmm
 from scipy.ndimage import distance_transform_edt, label
 
-from navopt.importers.base import union
 from navopt.optimum import NoPathError, free_part, optimal_length
+from navopt.overlay import union
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
