@@ -7,7 +7,6 @@ print it on one line and exit with status 2.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -25,9 +24,10 @@ from pydantic import (
     ValidationError,
     field_validator,
 )
-from shapely.geometry import LinearRing, Point, Polygon
+from shapely.geometry import Point, Polygon
 
-from navopt import models
+from navopt import limits, models
+from navopt.geometry.overlay import area_outside
 from navopt.geometry.spatial import EdgeGrid, build_grid, cell_size
 from navopt.geometry.workspace import Edges, pack_edges
 from navopt.params import DEFAULT_PARAM_BOUNDS, PARAM_NAMES
@@ -48,7 +48,10 @@ class ScenarioError(ValueError):
 
 
 Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]  # for pydantic schemas
-XY = tuple[Finite, Finite]
+# Coordinates and parameter bounds within ±limits.COORDINATE: at 1e308 a difference of two is
+# inf and GEOS's noding fails; 1e12 keeps a millimetre's precision on a 1e9 m map.
+Bounded = Annotated[Finite, Field(ge=-limits.COORDINATE, le=limits.COORDINATE)]
+XY = tuple[Bounded, Bounded]
 Ring = list[XY]
 
 
@@ -77,14 +80,14 @@ class _ScenarioFile(BaseModel):
 
     name: Annotated[str, Strict(), Field(min_length=1)]
     description: Annotated[str, Strict()] = ""
-    bounds: tuple[Finite, Finite, Finite, Finite]
+    bounds: tuple[Bounded, Bounded, Bounded, Bounded]
     start: XY
     goal: XY
     obstacles: list[Obstacle]
-    tolerance: Finite = Field(default=DEFAULT_TOLERANCE, gt=0)
+    tolerance: Bounded = Field(default=DEFAULT_TOLERANCE, gt=0)
     max_steps: Annotated[int, Strict()] = Field(default=DEFAULT_MAX_STEPS, gt=0, le=100_000)
     weights: dict[str, Annotated[Finite, Field(ge=0)]] = Field(default_factory=dict)
-    param_bounds: dict[str, tuple[Finite, Finite]] = Field(default_factory=dict)
+    param_bounds: dict[str, tuple[Bounded, Bounded]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
     model: Annotated[str, Strict()] = models.DEFAULT  # a name of navopt.models
 
@@ -93,6 +96,12 @@ class _ScenarioFile(BaseModel):
     def _ordered(cls, b):
         if not (b[0] < b[2] and b[1] < b[3]):
             raise ValueError("must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax")
+        side, magnitude = min(b[2] - b[0], b[3] - b[1]), max(map(abs, b))
+        if not side >= max(limits.SMALLEST, limits.RESOLVABLE * magnitude):
+            raise ValueError(
+                f"a side of {side:.3g} is too small at coordinates of {magnitude:.3g}: each side "
+                f"must be at least {limits.SMALLEST:g} and {limits.RESOLVABLE:g} of them"
+            )
         return b
 
     @field_validator("model")
@@ -129,49 +138,119 @@ class _Located(ValueError):
         self.where = where
 
 
-def _ring(ring: list[tuple[float, float]], where: str) -> LinearRing:
+def _vertex_problem(ring: list[tuple[float, float]]) -> str | None:
+    """What is wrong with a ring's vertices (too few, two in a row equal), if anything."""
     if len(ring) < 3:
-        raise _Located(where, f"needs at least 3 vertices, got {len(ring)}")
+        return f"needs at least 3 vertices, got {len(ring)}"
     for k in range(len(ring)):
         if ring[k] == ring[k - 1]:
-            what = (
-                "first and last vertex are equal (rings are not closed)"
-                if k == 0
-                else (f"vertices {k - 1} and {k} coincide")
-            )
-            raise _Located(where, what)
-    linear = LinearRing(ring)
-    if not linear.is_simple:
-        raise _Located(where, "ring is self-intersecting")
-    if not Polygon(linear).area > 0:
-        raise _Located(where, "ring has zero area")
+            if k == 0:
+                return "first and last vertex are equal (rings are not closed)"
+            return f"vertices {k - 1} and {k} coincide"
+    return None
+
+
+def _rings(rings: list[tuple[str, list]]) -> np.ndarray:
+    """The (where, vertices) rings as LinearRings, refused at the first that is bad: too few or
+    coinciding vertices, self-intersecting, zero area. The shapely checks run on all rings at
+    once (a 12,000-obstacle map in a fraction of a second, not seconds)."""
+    bad = next((k for k, (_, ring) in enumerate(rings) if _vertex_problem(ring)), len(rings))
+    good = [ring for _, ring in rings[:bad]]
+    if good:
+        coords = np.array([xy for ring in good for xy in ring], dtype=float)
+        index = np.repeat(np.arange(len(good)), [len(ring) for ring in good])
+        linear = shapely.linearrings(coords, indices=index)
+    else:
+        linear = np.empty(0, dtype=object)
+    simple = shapely.is_simple(linear)
+    area = shapely.area(shapely.polygons(linear))
+    failing = np.nonzero(~simple | ~(area > 0))[0]
+    if len(failing):
+        k = failing[0]
+        raise _Located(
+            rings[k][0], "ring has zero area" if simple[k] else "ring is self-intersecting"
+        )
+    if bad < len(rings):
+        raise _Located(rings[bad][0], _vertex_problem(rings[bad][1]))
     return linear
 
 
-def _polygon(obstacle: Ring | _HoledObstacle, index: int) -> Polygon:
-    where = f"obstacles[{index}]"
-    if not isinstance(obstacle, _HoledObstacle):
-        return shapely.normalize(Polygon(_ring(obstacle, where)))
-    shell = _ring(obstacle.shell, f"{where}.shell")
-    holes = [_ring(h, f"{where}.holes[{k}]") for k, h in enumerate(obstacle.holes)]
-    poly = Polygon(shell, holes)
-    if not poly.is_valid:
-        # e.g. "Hole lies outside shell[3 5]", "Self-intersection[2 2]"
-        raise _Located(where, f"holes do not fit the shell: {shapely.is_valid_reason(poly)}")
-    return shapely.normalize(poly)
+def _vertex_count(obstacles: Any) -> int:
+    """The vertices of a file's obstacles, counted before they are validated (wrong types count
+    nothing here; validation refuses them)."""
+    if not isinstance(obstacles, list):
+        return 0
+    count = 0
+    for obstacle in obstacles:
+        if isinstance(obstacle, dict):
+            rings = [obstacle.get("shell"), *(obstacle.get("holes") or [])]
+            count += sum(len(r) for r in rings if isinstance(r, list))
+        elif isinstance(obstacle, list):
+            count += len(obstacle)
+    return count
+
+
+def _check_fitness_ceiling(spec: _ScenarioFile) -> None:
+    """Refuse weights and parameter bounds under which eq. 12 could overflow: the largest fitness
+    any path can get (an unfinished path, eq. 11's 2.5·max_steps steps of the longest step, plus
+    the guided model's remaining distance, under 10⁶ times the bounds' perimeter; at most
+    max_steps reversals; the floors of d_min and D1) must stay below limits.FITNESS."""
+    from navopt.models.base import D_MIN_FLOOR
+
+    weights = {**DEFAULT_WEIGHTS, **spec.weights}
+    bounds = {**_default_bounds(spec.tolerance), **spec.param_bounds}
+    xmin, ymin, xmax, ymax = spec.bounds
+    longest = 2.5 * spec.max_steps * bounds["step"][1] + 2e6 * ((xmax - xmin) + (ymax - ymin))
+    ceiling = (
+        weights["length"] * longest
+        + weights["smoothness"] * spec.max_steps
+        + weights["min_distance"] / D_MIN_FLOOR
+        + weights["safety_distance"] / min(bounds["d1"][0], D_MIN_FLOOR)
+    )
+    if not ceiling <= limits.FITNESS:
+        raise _Located(
+            "weights",
+            f"a path's fitness (eq. 12) could reach {ceiling:.3g}, over the limit of "
+            f"{limits.FITNESS:g}: lower the weights (or raise param_bounds.d1's low bound)",
+        )
+
+
+def _polygons(obstacles: list[Ring | _HoledObstacle]) -> tuple[Polygon, ...]:
+    """The obstacles as normalised polygons, each ring checked by _rings, each obstacle with
+    holes checked to be a valid polygon."""
+    rings = []
+    for i, obstacle in enumerate(obstacles):
+        if isinstance(obstacle, _HoledObstacle):
+            rings.append((f"obstacles[{i}].shell", obstacle.shell))
+            rings += [(f"obstacles[{i}].holes[{k}]", h) for k, h in enumerate(obstacle.holes)]
+        else:
+            rings.append((f"obstacles[{i}]", obstacle))
+    linear = _rings(rings)
+    out = np.empty(len(obstacles), dtype=object)
+    plain = [i for i, o in enumerate(obstacles) if not isinstance(o, _HoledObstacle)]
+    first = np.cumsum([0] + [1 + len(getattr(o, "holes", ())) for o in obstacles])
+    out[plain] = shapely.polygons(linear[first[plain]])
+    for i in sorted(set(range(len(obstacles))) - set(plain)):
+        poly = Polygon(linear[first[i]], linear[first[i] + 1 : first[i + 1]])
+        if not poly.is_valid:
+            # e.g. "Hole lies outside shell[3 5]", "Self-intersection[2 2]"
+            reason = shapely.is_valid_reason(poly)
+            raise _Located(f"obstacles[{i}]", f"holes do not fit the shell: {reason}")
+        out[i] = poly
+    return tuple(shapely.normalize(out))
 
 
 def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
     """Checks that need the shapes: valid rings, start and goal in free space, a reachable goal."""
     xmin, ymin, xmax, ymax = spec.bounds
-    polygons = tuple(_polygon(ring, i) for i, ring in enumerate(spec.obstacles))
+    polygons = _polygons(spec.obstacles)
     for key in ("start", "goal"):
         x, y = getattr(spec, key)
         if not (xmin < x < xmax and ymin < y < ymax):
             raise _Located(key, f"({x}, {y}) is not strictly inside the bounds")
-        for i, poly in enumerate(polygons):
-            if poly.intersects(Point(x, y)):
-                raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{i}]")
+        hit = np.nonzero(shapely.intersects(np.array(polygons, dtype=object), Point(x, y)))[0]
+        if len(hit):
+            raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{hit[0]}]")
     step_hi = spec.param_bounds.get("step", (0.0, 0.0))[1]
     if step_hi > 2 * spec.tolerance:
         raise _Located(
@@ -205,18 +284,8 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         source = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ScenarioError(f"{source}: cannot read file: {exc.strerror or exc}") from None
-        except UnicodeDecodeError:
-            raise ScenarioError(f"{source}: not a UTF-8 text file") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(
-                f"{source}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"
-            ) from None
+        # NaN and 1e999 are read as floats: the schema refuses them naming the field
+        data = limits.load_json(source, ScenarioError, finite=False)
         return cls.from_dict(data, source=source)
 
     @classmethod
@@ -225,8 +294,11 @@ class Scenario:
             raise ScenarioError(
                 f"{source}: top level must be a JSON object, got {type(data).__name__}"
             )
+        limits.VERTICES.check(_vertex_count(data.get("obstacles")), source, "obstacles",
+                              ScenarioError)  # fmt: skip
         try:
             spec = _ScenarioFile.model_validate(data)
+            _check_fitness_ceiling(spec)
             obstacles = _check_geometry(spec)
         except ValidationError as exc:
             raise ScenarioError(f"{source}: {describe_validation_error(exc)}") from None
@@ -308,17 +380,16 @@ class Scenario:
 
     @property
     def free_area(self) -> float:
-        xmin, ymin, xmax, ymax = self.bounds
-        box = shapely.box(xmin, ymin, xmax, ymax)
-        return float(box.difference(shapely.union_all(self.obstacles)).area)
+        return area_outside(shapely.box(*self.bounds), self.obstacles)
 
 
 def _obstacle_dict(poly: Polygon) -> list | dict:
-    """A polygon in the file format: a bare ring unless it has holes."""
-    ring = [list(xy) for xy in poly.exterior.coords[:-1]]
+    """A polygon in the file format: a bare ring unless it has holes (coordinates read in one
+    call per ring, not one Python object per vertex: a 12,000-obstacle map in 0.3 s, not 3)."""
+    ring = shapely.get_coordinates(poly.exterior)[:-1].tolist()
     if not poly.interiors:
         return ring
-    holes = [[list(xy) for xy in hole.coords[:-1]] for hole in poly.interiors]
+    holes = [shapely.get_coordinates(hole)[:-1].tolist() for hole in poly.interiors]
     return {"shell": ring, "holes": holes}
 
 

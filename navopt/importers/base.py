@@ -7,15 +7,23 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
+
+from navopt import limits
+from navopt.geometry.overlay import disjoint
 
 # Parts (and holes) smaller than this fraction of the map's area are slivers of the repair.
 SLIVER = 1e-9
 # Vertices are snapped to a power-of-ten grid near this fraction of the map's size, so that
 # transform round-off (SVG px to user units, a ROS map's yaw) gives 10.0, not 10.000000000000002.
 PRECISION = 1e-10
+# Up to this many polygons clean_polygons unions them in one overlay (a second at most) even when
+# they are disjoint: the overlay's order of the obstacles is the order maps were imported in
+# before, and the order of the edges is the order of the field's sums (their last bits).
+OVERLAY_PARTS = 2000
 
 
 class MapError(ValueError):
@@ -31,18 +39,13 @@ class MapShapes:
     bounds: tuple[float, float, float, float]
 
 
-def read_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise MapError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+def read_bytes(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> bytes:
+    """A regular file of at most `limit` bytes (a FIFO or a device is refused unread)."""
+    return limits.read_bytes(path, MapError, limit)
 
 
-def read_text(path: Path) -> str:
-    try:
-        return read_bytes(path).decode("utf-8")
-    except UnicodeDecodeError:
-        raise MapError(f"{path}: not a UTF-8 text file") from None
+def read_text(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> str:
+    return limits.read_text(path, MapError, limit)
 
 
 def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
@@ -54,15 +57,27 @@ def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
     sliver = SLIVER * (xmax - xmin) * (ymax - ymin)
     grid = 10.0 ** math.floor(math.log10(PRECISION * max(xmax - xmin, ymax - ymin)))
     areas = [part for shape in shapes for part in _polygonal(shapely.make_valid(shape))]
-    merged = shapely.set_precision(shapely.union_all(areas), grid) if areas else Polygon()
     out = []
-    for poly in _polygonal(merged):
+    for poly in _merged(areas, grid):
         poly = shapely.simplify(poly, 0.0, preserve_topology=True)
         holes = [h for h in poly.interiors if Polygon(h).area > sliver]
         poly = Polygon(poly.exterior, holes)
         if poly.area > sliver:
             out.append(poly)
     return out
+
+
+def _merged(areas: list[Polygon], grid: float) -> list[Polygon]:
+    """The union of valid polygons, snapped to `grid`. Past OVERLAY_PARTS polygons that stay
+    disjoint once snapped one by one (a noise map's cell groups), the snapped polygons
+    themselves, in their order: the same shapes without the overlay."""
+    if not areas:
+        return []
+    if len(areas) > OVERLAY_PARTS:
+        snapped = shapely.set_precision(np.array(areas, dtype=object), grid)
+        if disjoint(snapped):
+            return [p for part in snapped for p in _polygonal(part)]
+    return _polygonal(shapely.set_precision(shapely.union_all(areas), grid))
 
 
 def _polygonal(geom: BaseGeometry) -> list[Polygon]:
