@@ -512,6 +512,17 @@ def _xy(text: str, option: str) -> tuple[float, float]:
     return x, y
 
 
+def _box(text: str, option: str) -> tuple[float, float, float, float]:
+    """A rectangle given as `X0,Y0,X1,Y1` (finite numbers; the importer checks the order)."""
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if not (len(values) == 4 and all(map(math.isfinite, values))):
+        raise UsageProblem(f"{option} {text!r}: expected X0,Y0,X1,Y1 with four finite numbers")
+    return values
+
+
 @app.command("import")
 def import_map(
     map_file: Annotated[
@@ -528,6 +539,24 @@ def import_map(
         float | None,
         typer.Option(help="Size of one map unit (cell, pixel, SVG unit) in workspace units."),
     ] = None,
+    bounds: Annotated[
+        str | None,
+        typer.Option(help="Extent X0,Y0,X1,Y1 in workspace units, instead of the map's."),
+    ] = None,
+    margin: Annotated[
+        float | None, typer.Option(help="Widen the extent by D on every side.", metavar="D")
+    ] = None,
+    strokes: Annotated[
+        str | None,
+        typer.Option(help="SVG: stroked shapes are `walls` (default) or `ignore`d."),
+    ] = None,
+    crs: Annotated[
+        str | None,
+        typer.Option(
+            help="GeoJSON/WKT coordinates: `planar`, `lonlat` or a CRS such as EPSG:3857 "
+            "(default: GeoJSON lon/lat, WKT planar)."
+        ),
+    ] = None,
 ):
     """Convert a map into a scenario that `navopt solve` can run as it is (docs/import.md)."""
     with _reported():
@@ -535,9 +564,19 @@ def import_map(
         from navopt.importers import import_map as convert
 
         begin, end = _xy(start, "--start"), _xy(goal, "--goal")
+        extent = None if bounds is None else _box(bounds, "--bounds")
         _output_file(out, "--out")
         scenario = convert(
-            map_file, begin, end, name=name, tolerance=tolerance, resolution=resolution
+            map_file,
+            begin,
+            end,
+            name=name,
+            tolerance=tolerance,
+            resolution=resolution,
+            bounds=extent,
+            margin=margin,
+            strokes=strokes,
+            crs=crs,
         )
         write_json(out, scenario)
         typer.echo(
@@ -545,6 +584,7 @@ def import_map(
             f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
             f"max_steps {scenario['max_steps']}, model {scenario['model']}"
         )
+        typer.echo(scenario["description"])  # the fitted scale, then the reader's notes
 
 
 def _params_from_text(text: str):

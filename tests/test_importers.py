@@ -61,7 +61,8 @@ def holed(shell, *holes) -> Polygon:
 
 
 def test_svg_applies_transforms_flattens_curves_and_repairs_rings():
-    data, found = obstacles_of(MAPS / "world.svg", (1, -1), (39, -29))
+    # the fills only: its three strokes as walls are tests/test_import_svg_geo.py's
+    data, found = obstacles_of(MAPS / "world.svg", (1, -1), (39, -29), strokes="ignore")
     assert data["bounds"] == [0.0, -30.0, 40.0, 0.0]  # the viewBox in user units, not mm or px
     exact = [
         box(10, -7, 14, -5),  # rect scale(2) inside a translated group
@@ -145,7 +146,7 @@ def test_ros_alpha_counts_in_trinary_mode_only(tmp_path, mode, blocked):
 
 @pytest.mark.parametrize("name", ["shapes.geojson", "shapes.wkt"])
 def test_geojson_and_wkt_keep_holes_and_drop_duplicate_points(name):
-    data, found = obstacles_of(MAPS / name, (1.5, 1.5), (16.5, 8))
+    data, found = obstacles_of(MAPS / name, (1.5, 1.5), (16.5, 8), crs="planar")
     expected = [holed(box(2, 2, 8, 8), box(4, 4, 6, 6)), box(10, 2, 12, 4), box(14, 2, 16, 4)]
     assert same_shapes(found, expected, tol=0.0)
     if name.endswith(".geojson"):
@@ -195,7 +196,7 @@ def test_written_scenario_is_fitted_to_the_map():
 def test_start_inside_an_obstacle_or_outside_the_map_is_refused():
     with pytest.raises(MapError, match=r"grid\.map: start: .* obstacles\[\d\]"):
         import_map(MAPS / "grid.map", (1.5, -1.5), (9.5, -5.5))
-    with pytest.raises(MapError, match=r"grid\.map: goal: .* not strictly inside the bounds"):
+    with pytest.raises(MapError, match=r"grid\.map: goal: .* not strictly inside the map's extent"):
         import_map(MAPS / "grid.map", (0.5, -5.5), (10.5, -5.5))
     with pytest.raises(MapError, match=r"grid\.map: goal .* cannot be reached"):
         import_map(MAPS / "grid.map", (0.5, -5.5), (2.5, -2.5))  # in the walled-in cell
@@ -374,7 +375,7 @@ def test_import_command_writes_a_loadable_scenario_in_a_real_process(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     sc = Scenario.load(out)
-    assert sc.name == "world" and sc.model == "guided" and len(sc.obstacles) == 7
+    assert sc.name == "world" and sc.model == "guided" and len(sc.obstacles) == 10  # 3 walls
     assert str(out) in done.stdout
 
     bomb = tmp_path / "bomb.svg"

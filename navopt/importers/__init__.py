@@ -16,12 +16,19 @@ the task settings are fitted to the map (docs/import.md):
   w3, w4 (on 1/d_min and 1/D1) multiplied by u, so that a map that is the paper's workspace
   scaled by u is scored as the paper's is (rd_back, f2, has no unit);
 - the guided model.
+
+The extent is the reader's (a viewBox, a bbox, the image or grid), widened by `bounds` and
+`margin` where starts and goals lie on or beyond the drawing's edge (Bench-MR's polygon
+worlds). The reader's notes (what was projected, made into walls, skipped) end the description.
 """
 
 from __future__ import annotations
 
 import math
+import stat
 from pathlib import Path
+
+import shapely
 
 from navopt.importers import geo, movingai, ros, svg
 from navopt.importers.base import MapError, MapShapes, clean_polygons
@@ -39,8 +46,14 @@ READERS = {
     ".geojson": geo.read_geojson,
     ".wkt": geo.read_wkt,
 }
+# the options only some readers take, by extension
+READER_OPTIONS = {".svg": ("strokes",), ".geojson": ("crs",), ".wkt": ("crs",)}
 PAPER_SIDE = 40.0  # the paper's workspaces are 40 × 40, the default settings' scale
 MAX_STEPS_LIMIT = 100_000  # the scenario loader's limit
+
+# limits: docs/import.md
+MAX_FILE_BYTES = 64 * 2**20  # the map file
+MAX_COORDINATE = 1e9  # |x|, |y| of any vertex and of the extent, in workspace units
 
 
 def import_map(
@@ -51,11 +64,18 @@ def import_map(
     name: str | None = None,
     tolerance: float | None = None,
     resolution: float | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
+    margin: float | None = None,
+    strokes: str | None = None,
+    crs: str | None = None,
 ) -> dict:
     """The scenario (as `Scenario.to_dict` writes it) for navigating the map at `path` from
     `start` to `goal`, in workspace units. `resolution` overrides the size of one map unit (a
     grid cell, an image pixel, an SVG user unit); `tolerance` overrides the fitted one.
-    Raises MapError for a file, start or goal that cannot be used."""
+    `bounds` (x0, y0, x1, y1) replaces the map's extent and `margin` widens it on every side.
+    `strokes` ("walls", the default, or "ignore") is for SVG; `crs` ("planar", "lonlat" or a
+    CRS pyproj knows) for GeoJSON and WKT. Raises MapError for a file, option, start or goal
+    that cannot be used; the message names the file and the field or option."""
     path = Path(path)
     reader = READERS.get(path.suffix.lower())
     if reader is None:
@@ -66,15 +86,29 @@ def import_map(
     for option, value in (("resolution", resolution), ("tolerance", tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise MapError(f"{path}: --{option} must be a positive number, got {value}")
-    shapes: MapShapes = reader(path, resolution)
-    obstacles = clean_polygons(shapes.shapes, shapes.bounds)
+    given = {k: v for k, v in (("strokes", strokes), ("crs", crs)) if v is not None}
+    for option in given.keys() - set(READER_OPTIONS.get(path.suffix.lower(), ())):
+        formats = [ext for ext, names in READER_OPTIONS.items() if option in names]
+        raise MapError(f"{path}: --{option} applies to {', '.join(formats)} maps only")
+    _check_file(path)
+    shapes: MapShapes = reader(path, resolution, **given)
+    _check_coordinates(path, shapes)
+    extent = _extent(path, shapes.bounds, bounds, margin)
+    obstacles = clean_polygons(shapes.shapes, extent)
     if not obstacles:
         raise MapError(f"{path}: no shapes: the map has no obstacle")
+    for key, point in (("start", start), ("goal", goal)):
+        x, y = map(float, point)
+        if not (extent[0] < x < extent[2] and extent[1] < y < extent[3]):
+            raise MapError(
+                f"{path}: {key}: ({x:g}, {y:g}) is not strictly inside the map's extent "
+                f"{_rounded(extent)}; widen it with --bounds X0,Y0,X1,Y1 or --margin D"
+            )
     draft = _checked(
         path,
         Scenario(
             name=name or path.stem,
-            bounds=tuple(map(float, shapes.bounds)),
+            bounds=extent,
             start=tuple(map(float, start)),
             goal=tuple(map(float, goal)),
             obstacles=tuple(obstacles),
@@ -93,6 +127,7 @@ def import_map(
     data["description"] = (
         f"Imported from {path.name}: {len(obstacles)} obstacles, unit u = {unit:.4g}, "
         f"bottleneck clearance {bottleneck:.4g}, shortest path {shortest:.4g}."
+        + "".join(f" {note[0].upper()}{note[1:]}." for note in shapes.notes)
     )
     data["tolerance"] = tol
     step = [min(unit / 5, tol), min(unit, 2 * tol)]
@@ -105,6 +140,59 @@ def import_map(
         "d2": [unit / 2, 10 * unit],
     }
     return _checked(path, data).to_dict()
+
+
+def _check_file(path: Path) -> None:
+    """A map must be a regular file (a FIFO or a device would hang or never end) within
+    MAX_FILE_BYTES, checked before it is read."""
+    try:
+        info = path.stat()
+    except OSError as exc:
+        raise MapError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise MapError(f"{path}: not a regular file")
+    if info.st_size > MAX_FILE_BYTES:
+        raise MapError(
+            f"{path}: {info.st_size / 2**20:.0f} MiB, above the limit of "
+            f"{MAX_FILE_BYTES // 2**20} MiB for a map file"
+        )
+
+
+def _check_coordinates(path: Path, shapes: MapShapes) -> None:
+    """Refuses coordinates beyond MAX_COORDINATE: GEOS's noding hangs or fails on them."""
+    corners = [*shapes.bounds]
+    if shapes.shapes:
+        corners += [float(v) for v in shapely.total_bounds(shapes.shapes)]
+    worst = max(abs(v) for v in corners)
+    if not worst <= MAX_COORDINATE:
+        raise MapError(
+            f"{path}: a coordinate of magnitude {worst:g} (workspace units), "
+            f"above the limit of {MAX_COORDINATE:g}"
+        )
+
+
+def _extent(path: Path, drawn, bounds, margin) -> tuple[float, float, float, float]:
+    """The drawn extent, or `bounds` in its place, widened by `margin` on every side."""
+    extent = tuple(map(float, drawn if bounds is None else bounds))
+    if bounds is not None and not (
+        len(extent) == 4
+        and all(abs(v) <= MAX_COORDINATE for v in extent)
+        and extent[0] < extent[2]
+        and extent[1] < extent[3]
+    ):
+        raise MapError(
+            f"{path}: --bounds must be X0,Y0,X1,Y1 with X0 < X1, Y0 < Y1 and "
+            f"|values| <= {MAX_COORDINATE:g}, got {','.join(f'{v:g}' for v in extent)}"
+        )
+    if margin is not None:
+        if not (0 <= margin <= MAX_COORDINATE):
+            raise MapError(f"{path}: --margin must be a number >= 0, got {margin:g}")
+        extent = (extent[0] - margin, extent[1] - margin, extent[2] + margin, extent[3] + margin)
+    return extent
+
+
+def _rounded(extent) -> str:
+    return "[" + ", ".join(f"{v:.6g}" for v in extent) + "]"
 
 
 def _weights_in(unit: float) -> dict[str, float]:

@@ -24,11 +24,13 @@ class MapError(ValueError):
 
 @dataclass(frozen=True)
 class MapShapes:
-    """A reader's output in workspace units: the raw obstacle shapes (maybe invalid) and the
-    map's extent (xmin, ymin, xmax, ymax)."""
+    """A reader's output in workspace units: the raw obstacle shapes (maybe invalid), the
+    map's extent (xmin, ymin, xmax, ymax), and notes for the import summary (what was
+    projected, made into walls or skipped)."""
 
     shapes: list[BaseGeometry]
     bounds: tuple[float, float, float, float]
+    notes: tuple[str, ...] = ()
 
 
 def read_bytes(path: Path) -> bytes:
