@@ -433,3 +433,29 @@ def test_obstacles_beyond_a_narrower_bounds_still_import(tmp_path):
     (block,) = Scenario.from_dict(data).obstacles
     assert block.equals(Polygon(box(5, -15, 15, -5).exterior.coords))
     assert not Point(1, -1).within(shapely.union_all(list(Scenario.from_dict(data).obstacles)))
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        (
+            "wide.svg",
+            SVG.format(
+                PAGE, '<path d="M 1 1 L 3 3" stroke="black" stroke-width="1e308"/>' + PILLAR
+            ),
+            "<path> stroke-width 1e+308 is beyond 1e+09",
+        ),
+        (
+            "far.svg",
+            SVG.format(PAGE, '<circle cx="1e308" cy="1" r="1"/>'),
+            "<circle> has a coordinate beyond",
+        ),
+        (
+            "point.geojson",
+            '{"type": "Polygon", "coordinates": [[[0, 0], [0, 0], [0, 0], [0, 0]]]}',
+            "extent [166021, 0, 166021, 0] has no area",
+        ),
+    ],
+)
+def test_overflowing_widths_coordinates_and_empty_extents_exit_2(tmp_path, name, text, message):
+    assert message in refused(write(tmp_path, name, text))

@@ -31,7 +31,7 @@ from pathlib import Path
 import shapely
 
 from navopt.importers import geo, movingai, ros, svg
-from navopt.importers.base import MapError, MapShapes, clean_polygons
+from navopt.importers.base import MAX_COORDINATE, MapError, MapShapes, clean_polygons
 from navopt.importers.fitting import measure
 from navopt.optimum import NoPathError
 from navopt.scenario import DEFAULT_WEIGHTS, Scenario, ScenarioError
@@ -53,7 +53,6 @@ MAX_STEPS_LIMIT = 100_000  # the scenario loader's limit
 
 # limits: docs/import.md
 MAX_FILE_BYTES = 64 * 2**20  # the map file
-MAX_COORDINATE = 1e9  # |x|, |y| of any vertex and of the extent, in workspace units
 
 
 def import_map(
@@ -188,6 +187,11 @@ def _extent(path: Path, drawn, bounds, margin) -> tuple[float, float, float, flo
         if not (0 <= margin <= MAX_COORDINATE):
             raise MapError(f"{path}: --margin must be a number >= 0, got {margin:g}")
         extent = (extent[0] - margin, extent[1] - margin, extent[2] + margin, extent[3] + margin)
+    if not (extent[0] < extent[2] and extent[1] < extent[3]):
+        raise MapError(
+            f"{path}: the map's extent {_rounded(extent)} has no area; "
+            "give it with --bounds X0,Y0,X1,Y1 or --margin D"
+        )
     return extent
 
 

@@ -17,6 +17,9 @@ SLIVER = 1e-9
 # transform round-off (SVG px to user units, a ROS map's yaw) gives 10.0, not 10.000000000000002.
 PRECISION = 1e-10
 
+# limits: docs/import.md
+MAX_COORDINATE = 1e9  # |x|, |y| of any vertex, stroke width and extent, in workspace units
+
 
 class MapError(ValueError):
     """A map file that cannot be imported; the message names the file and what is wrong."""

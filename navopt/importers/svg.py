@@ -34,7 +34,7 @@ from shapely.geometry import LinearRing, LineString, Polygon
 from svgelements import SVG, Close, Line, Matrix, Move, Polyline, Shape, SimpleLine
 from svgelements import Path as SvgPath
 
-from navopt.importers.base import MapError, MapShapes, read_bytes
+from navopt.importers.base import MAX_COORDINATE, MapError, MapShapes, read_bytes
 
 # limits: docs/import.md
 MAX_DEPTH = 256  # element nesting, <use> expansion included (svgelements fails near 1,000)
@@ -256,14 +256,18 @@ def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter) -> tuple[lis
             skipped["stroke only (--strokes ignore)"] += 1
             continue
         subpaths = _subpaths(SvgPath(element) * to_user)
+        tag = element.values.get("tag", "shape")
         for points, _ in subpaths:
             if not np.isfinite(points).all():
-                raise ValueError(
-                    f"<{element.values.get('tag', 'shape')}> has a non-finite coordinate"
-                )
+                raise ValueError(f"<{tag}> has a non-finite coordinate")
+            if np.abs(points).max() * scale > MAX_COORDINATE:
+                raise ValueError(f"<{tag}> has a coordinate beyond ±{MAX_COORDINATE:g}")
         area = _filled(subpaths, closed_only=isinstance(element, Polyline)) if filled else None
         if stroked and strokes == "walls":
-            wall = _stroke(subpaths, element, element.stroke_width / px)
+            width = element.stroke_width / px
+            if not width * scale <= MAX_COORDINATE:
+                raise ValueError(f"<{tag}> stroke-width {width:g} is beyond {MAX_COORDINATE:g}")
+            wall = _stroke(subpaths, element, width)
             walls += not wall.is_empty
             area = wall if area is None else area.union(wall)
         if area is None or area.is_empty:
