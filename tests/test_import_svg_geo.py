@@ -12,12 +12,14 @@ from pathlib import Path
 
 import pytest
 import shapely
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from pyproj import Transformer
 from shapely.geometry import LineString, Point, Polygon, box
 from typer.testing import CliRunner
 
 from navopt.cli import app
-from navopt.importers import import_map, svg
+from navopt.importers import MapError, import_map, svg
 from navopt.scenario import Scenario
 from navopt.solver import solve
 
@@ -459,3 +461,88 @@ def test_obstacles_beyond_a_narrower_bounds_still_import(tmp_path):
 )
 def test_overflowing_widths_coordinates_and_empty_extents_exit_2(tmp_path, name, text, message):
     assert message in refused(write(tmp_path, name, text))
+
+
+# -- any file from a hostile grammar: a scenario or one clean refusal ---------------------------
+
+NUMBERS = st.sampled_from(
+    ["0", "1", "-1", "7.5", "1e308", "-1e308", "NaN", "abc", "", "50%", "3mm"]
+)
+SVG_ATTRS = {
+    "rect": ("x", "y", "width", "height", "rx"),
+    "circle": ("cx", "cy", "r"),
+    "line": ("x1", "y1", "x2", "y2"),
+    "path": ("d",),
+    "use": ("href",),
+    "g": (),
+}
+PAINT = st.sampled_from(
+    ['fill="none"', 'stroke="black"', 'stroke-width="-2"', 'stroke-linecap="round"', ""]
+)
+
+
+@st.composite
+def hostile_svg(draw) -> str:
+    body = []
+    for k in range(draw(st.integers(1, 6))):
+        tag = draw(st.sampled_from(sorted(SVG_ATTRS)))
+        attrs = [f'id="e{k}"', draw(PAINT)]
+        for name in SVG_ATTRS[tag]:
+            if name == "d":
+                value = draw(
+                    st.sampled_from(
+                        ["M 1 1 L 5 5 Z", "M 1 1 C", "M 1 1 L 1e308 2", "q 1 1 2 2", "Z"]
+                    )
+                )
+            elif name == "href":
+                value = f"#e{draw(st.integers(0, 6))}"
+            else:
+                value = draw(NUMBERS)
+            attrs.append(f'{name}="{value}"')
+        body.append(f"<{tag} {' '.join(attrs)}/>" if tag != "g" else f"<g {attrs[0]}>")
+    body += ["</g>"] * sum(b.startswith("<g ") for b in body)
+    viewbox = draw(
+        st.sampled_from(['viewBox="0 0 20 20"', 'viewBox="0 0 0 20"', 'width="20" height="20"', ""])
+    )
+    return SVG.format(viewbox, "".join(body) + PILLAR)
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(text=hostile_svg())
+def test_any_hostile_svg_imports_or_is_refused_cleanly(tmp_path, text):
+    path = write(tmp_path, "h.svg", text)
+    try:
+        data = import_map(path, (19, -1), (19, -19))
+    except MapError as exc:
+        assert str(path) in str(exc) and "\n" not in str(exc)
+    else:
+        assert Scenario.from_dict(data).obstacles
+
+
+COORDS = st.sampled_from(
+    [0, 0.5, 1, -1, 15.0001, 52.0001, 91, -181, 1e308, -1e308, None, "x", 10**400]
+)
+
+
+@st.composite
+def hostile_geojson(draw) -> str:
+    ring = [[draw(COORDS), draw(COORDS)] for _ in range(draw(st.integers(0, 5)))]
+    members = {"type": draw(st.sampled_from(["Polygon", "MultiPolygon", "Point"]))}
+    members["coordinates"] = [ring] if members["type"] != "MultiPolygon" else [[ring]]
+    if draw(st.booleans()):
+        members["bbox"] = [draw(COORDS) for _ in range(draw(st.integers(3, 4)))]
+    return json.dumps(members)
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(text=hostile_geojson(), crs=st.sampled_from([None, "planar", "lonlat"]))
+def test_any_hostile_geojson_imports_or_is_refused_cleanly(tmp_path, text, crs):
+    path = write(tmp_path, "h.geojson", text)
+    try:
+        import_map(path, (0.25, 0.25), (0.75, 0.75), crs=crs)
+    except MapError as exc:
+        assert str(path) in str(exc) and "\n" not in str(exc)
