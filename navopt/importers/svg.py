@@ -53,6 +53,7 @@ LENGTH = re.compile(rf"\s*({NUMBER.pattern})\s*(px|pt|pc|mm|cm|in|em|ex|%)?\s*")
 NOT_DRAWN = ("clipPath", "mask", "marker", "pattern")  # drawn only where referenced
 ONLY_BY_USE = ("symbol", "mask", "marker")  # svgelements would draw these in place
 SHAPE_TAGS = ("path", "polygon", "polyline", "rect", "circle", "ellipse", "line")
+SIZES = {"rect": ("width", "height"), "circle": ("r",), "ellipse": ("rx", "ry")}
 
 
 def read(path: Path, resolution: float | None, strokes: str = "walls") -> MapShapes:
@@ -208,8 +209,7 @@ def _undrawn(root: Element) -> Counter:
             inside = sum(_local(e) in SHAPE_TAGS for e in container.iter())
             skipped["in a clip path, mask, marker or pattern"] += inside
     for element in root.iter():
-        sizes = {"rect": ("width", "height"), "circle": ("r",), "ellipse": ("rx", "ry")}
-        for side in sizes.get(_local(element), ()):
+        for side in SIZES.get(_local(element), ()):
             found = LENGTH.fullmatch(element.get(side, "0"))
             if found and float(found[1]) == 0:
                 skipped["zero size"] += 1
@@ -271,7 +271,7 @@ def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter) -> tuple[lis
             walls += not wall.is_empty
             area = wall if area is None else area.union(wall)
         if area is None or area.is_empty:
-            skipped["open polyline or line without a stroke"] += 1
+            skipped["no area (an open polyline or line without a stroke, or degenerate)"] += 1
         else:
             shapes.append(affinity.scale(area, scale, -scale, origin=(0, 0)))
     return shapes, walls
@@ -283,10 +283,9 @@ def _painted(color) -> bool:
 
 def _negative_size(element: Shape) -> bool:
     """A negative width, height or radius is an error in SVG: the shape is not drawn."""
-    sides = {"rect": ("width", "height"), "circle": ("r",), "ellipse": ("rx", "ry")}
     found = (
         LENGTH.fullmatch(str(element.values.get(side, "0")))
-        for side in sides.get(element.values.get("tag"), ())
+        for side in SIZES.get(element.values.get("tag"), ())
     )
     return any(f is not None and float(f[1]) < 0 for f in found)
 
