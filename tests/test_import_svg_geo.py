@@ -455,7 +455,7 @@ def test_obstacles_beyond_a_narrower_bounds_still_import(tmp_path):
         (
             "point.geojson",
             '{"type": "Polygon", "coordinates": [[[0, 0], [0, 0], [0, 0], [0, 0]]]}',
-            "extent [166021, 0, 166021, 0] has no area",
+            "extent [166021.4431, 0, 166021.4431, 0] has no area",
         ),
     ],
 )

@@ -100,7 +100,7 @@ def import_map(
         x, y = map(float, point)
         if not (extent[0] < x < extent[2] and extent[1] < y < extent[3]):
             raise MapError(
-                f"{path}: {key}: ({x:g}, {y:g}) is not strictly inside the map's extent "
+                f"{path}: {key}: ({x:.10g}, {y:.10g}) is not strictly inside the map's extent "
                 f"{_rounded(extent)}; widen it with --bounds X0,Y0,X1,Y1 or --margin D"
             )
     draft = _checked(
@@ -196,7 +196,7 @@ def _extent(path: Path, drawn, bounds, margin) -> tuple[float, float, float, flo
 
 
 def _rounded(extent) -> str:
-    return "[" + ", ".join(f"{v:.6g}" for v in extent) + "]"
+    return "[" + ", ".join(f"{v:.10g}" for v in extent) + "]"
 
 
 def _weights_in(unit: float) -> dict[str, float]:
