@@ -61,6 +61,10 @@ INT_DIGITS = Limit(20, "NAVOPT_MAX_INT_DIGITS", "digits")  # one integer in a JS
 VERTICES = Limit(2_000_000, "NAVOPT_MAX_VERTICES", "vertices")  # all obstacles of a scenario
 EDGES = Limit(250_000, "NAVOPT_MAX_EDGES", "edges")  # a grid map's outline, before building it
 CELLS = Limit(4096 * 4096, "NAVOPT_MAX_CELLS", "cells")  # a grid map or a ROS image's pixels
+SVG_DEPTH = 256  # SVG element nesting, <use> expansion included (svgelements fails near 1,000)
+SVG_ELEMENTS = 50_000  # SVG elements after <use> expansion
+MAP_VERTICES = 100_000  # an SVG's (after <use> and curve flattening, estimated) or GeoJSON's
+MAP_COORDINATE = 1e9  # an imported map's coordinates, stroke widths and extent: GEOS hangs past
 COORDINATE = 1e12  # the largest |coordinate| (and parameter bound) a scenario or map may hold
 SMALLEST = 1e-6  # the smallest side of a workspace and cell of a grid map
 # A workspace side or a grid cell must be at least this fraction of the largest |coordinate|:
