@@ -78,7 +78,7 @@ def parking_lot(rng: np.random.Generator) -> str:
                 f'<g transform="translate({x:.3f},{y:.3f})">'
                 '<rect width="1.8" height="4.2" rx="0.35"/></g>\n'
             )
-    out.append('<rect x="0" y="0" width="20" height="16" fill="none" stroke="black"/>\n</svg>\n')
+    out.append('<rect x="0" y="0" width="20" height="16" fill="none" stroke="none"/>\n</svg>\n')
     return "".join(out)
 
 
