@@ -68,3 +68,12 @@ DEFAULT_PARAM_BOUNDS: dict[str, tuple[float, float]] = {
     "d2": (0.5, 10.0),
     "step": (0.2, 1.0),
 }
+
+DEFAULT_PARAMS = FieldParams(q_goal=1.0, k1=1.0, q_obstacle=1.0, k2=1.0, d1=0.5, d2=3.0, step=0.5)
+"""The one documented parametrisation, what `navopt solve --algo default` evaluates: the row of
+docs/api.md's example. The paper publishes no parameter values, so each is a plain reading:
+q_goal = k1 = k2 = 1 and q_obstacle = 1 (the paper fixes l_i = 1), unit charges and coefficients
+whose ratio k1·Q_G / (k2·Q_o) = 1 weighs attraction and repulsion alike; d1 = 0.5, the default
+goal tolerance Tol; d2 = 3.0 = 6·D1, a repulsive range of a few steps; step = 0.5 = Tol, inside
+the default step range 0.2 – 2·Tol. A scenario whose `param_bounds` exclude a value gets it
+clipped into them (`navopt.algorithms.baselines.DefaultRow`)."""

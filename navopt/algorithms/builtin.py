@@ -7,6 +7,7 @@ types and ranges are checked where they enter the engine (`BinaryAnnealingGA`, `
 from __future__ import annotations
 
 from navopt.algorithms.annealing import BinaryAnnealingGA
+from navopt.algorithms.baselines import DefaultRow, RandomSearch
 from navopt.algorithms.nsga2 import ArrayNSGA2
 from navopt.options import integer
 from navopt.registry import plugin
@@ -59,3 +60,24 @@ def hgsa(
 @plugin(multi_objective=True, description="pymoo's NSGA-II on length, smoothness and safety")
 def nsga2(*, pop_size=50):
     return ArrayNSGA2(pop_size=integer("pop_size", pop_size, least=1))
+
+
+@plugin(description="Uniform random search: pop_size rows a generation in the bounds, best kept")
+def random(*, pop_size=50):
+    return RandomSearch(pop_size=pop_size)
+
+
+@plugin(
+    multi_objective=True,
+    description="Uniform random search; the result is the non-dominated set of the rows drawn",
+)
+def random_mo(*, pop_size=50):
+    return RandomSearch(pop_size=pop_size)
+
+
+@plugin(description="No search: the documented default parameters, one evaluation")
+def default(*, pop_size=None):
+    """`pop_size` is accepted and unused, so that a study's options for every algorithm
+    (`navopt study --option pop_size=N`) can include `default`."""
+    integer("pop_size", pop_size, least=1, optional=True)
+    return DefaultRow()
