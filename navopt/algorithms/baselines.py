@@ -1,7 +1,8 @@
 """The floors every optimiser must beat: uniform random search and the default parameters.
 
-Both draw rows without feedback, so one engine, `BatchSearch`, serves them: each generation
-evaluates one batch of rows and keeps the best so far apart from the batches, as
+Both draw rows without feedback, so one engine, `BatchSearch`, serves them (and any ask/tell
+optimiser, which also learns from each batch): each generation evaluates one batch of rows and
+keeps the best so far apart from the batches, as
 `BinaryAnnealingGA` does. On the single-objective problem that is the row of least fitness; on
 the multi-objective one it is the non-dominated set of the feasible rows drawn (or, while none is
 feasible, the rows of least constraint violation), which is what `algorithm.opt` reports and
@@ -23,10 +24,15 @@ from navopt.params import DEFAULT_PARAMS
 
 
 class BatchSearch(Algorithm):
-    """Evaluates `_batch()` once per generation and keeps the best rows so far."""
+    """Evaluates `_batch()` once per generation, hands the outcome to `_tell` and keeps the best
+    rows so far: the engine of any ask/tell optimiser (plugins/navopt-nevergrad uses it)."""
 
     def _batch(self) -> np.ndarray:
+        """The next rows to evaluate, inside the problem's bounds."""
         raise NotImplementedError
+
+    def _tell(self, F: np.ndarray, cv: np.ndarray) -> None:
+        """What the batch scored (objectives, constraint violations), for searches that learn."""
 
     def _initialize_infill(self):
         self.kept_X = np.empty((0, self.problem.n_var))
@@ -59,8 +65,10 @@ class BatchSearch(Algorithm):
         else:
             F, cv = self.problem.evaluate(X, return_values_of=["F"]), np.zeros(len(X))
         self.evaluator.n_eval += len(X)
+        F = np.asarray(F, dtype=float)
+        self._tell(F, cv)
         X = np.concatenate([self.kept_X, X])
-        F = np.concatenate([self.kept_F, np.asarray(F, dtype=float)])
+        F = np.concatenate([self.kept_F, F])
         cv = np.concatenate([self.kept_cv, cv])
         keep = self._best(F, cv)
         self.kept_X, self.kept_F, self.kept_cv = X[keep], F[keep], cv[keep]
