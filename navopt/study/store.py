@@ -20,6 +20,7 @@ from navopt.metrics import METRIC_NAMES
 from navopt.params import PARAM_NAMES
 from navopt.problem import OBJECTIVE_NAMES
 from navopt.scenario import Scenario
+from navopt.study.anytime import anytime
 from navopt.study.definition import (
     RunKey,
     StudyDefinition,
@@ -28,8 +29,9 @@ from navopt.study.definition import (
     scenario_hash,
 )
 
-# 2 added study.planners and runs.kind, 3 study.stall_tolerance; older stores are upgraded
-SCHEMA_VERSION = 3
+# 2 added study.planners and runs.kind, 3 study.stall_tolerance, 4 runs.anytime; older stores
+# are upgraded
+SCHEMA_VERSION = 4
 KINDS = ("algorithm", "planner")
 
 
@@ -54,7 +56,8 @@ RUN_COLUMNS: tuple[tuple[str, str], ...] = (
     ("error", "TEXT"),
     ("worker", "TEXT"),
     ("finished_at", "TEXT NOT NULL"),
-    ("result", "TEXT"),
+    ("anytime", "TEXT"),  # navopt.study.anytime: JSON [[evaluations, best], ...]
+    ("result", "TEXT"),  # last: rows() leaves it out unless asked
 )
 COLUMN_NAMES = tuple(name for name, _ in RUN_COLUMNS)
 KEY_COLUMNS = ("scenario", "algorithm", "run")
@@ -98,6 +101,9 @@ ALTER TABLE runs ADD COLUMN kind {dict(RUN_COLUMNS)["kind"]};
 """,
     2: """
 ALTER TABLE study ADD COLUMN stall_tolerance REAL NOT NULL DEFAULT 0;
+""",
+    3: """
+ALTER TABLE runs ADD COLUMN anytime TEXT;
 """,
 }
 
@@ -256,6 +262,8 @@ class StudyStore:
         present = {r["name"] for r in self.conn.execute("PRAGMA table_info(runs)")}
         if "kind" not in present:  # a version-1 store, read-only: algorithm runs only
             cols[cols.index("kind")] = "'algorithm' AS kind"
+        if "anytime" not in present:  # versions 1-3, read-only
+            cols[cols.index("anytime")] = "NULL AS anytime"
         out = []
         for row in self.conn.execute(
             f"SELECT {', '.join(cols)} FROM runs ORDER BY scenario, algorithm, run"
@@ -263,6 +271,8 @@ class StudyStore:
             data = dict(row)
             if with_result and data["result"] is not None:
                 data["result"] = json.loads(data["result"])
+            if data["anytime"] is not None:
+                data["anytime"] = json.loads(data["anytime"])
             out.append(data)
         return out
 
@@ -400,6 +410,7 @@ def row_from_reply(
             row.update({name: result["objectives"][name] for name in OBJECTIVE_NAMES})
             row["evaluations"] = result["evaluations"]
             row["generations"] = result["generations"]
+            row["anytime"] = json.dumps(anytime(result["history"]))
         row["reached"] = int(bool(result["reached"]))
         row["collision"] = int(bool(result["collision"]))
         row.update({f"metric_{m}": _real(result["metrics"].get(m)) for m in METRIC_NAMES})
