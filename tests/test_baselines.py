@@ -20,7 +20,6 @@ from navopt.algorithms.baselines import RandomSearch
 from navopt.algorithms.termination import StallTermination
 from navopt.cli import app
 from navopt.params import DEFAULT_PARAMS
-from navopt.problem import NavigationProblem, evaluate
 from navopt.registry import PluginError
 from navopt.solver import optimise
 from navopt.study import load_rows, run_study
@@ -94,7 +93,7 @@ def test_random_draws_its_batches_from_the_runs_seed(env2):
     rng = np.random.default_rng(5)
     batches = [env2.lower + (env2.upper - env2.lower) * rng.random((50, 7)) for _ in range(4)]
     rows = np.concatenate(batches)
-    fitness = np.concatenate([evaluate(env2, batch).fitness for batch in batches])
+    fitness = np.concatenate([navopt.evaluate(env2, batch).fitness for batch in batches])
     assert np.array_equal(result.params.to_array(), rows[np.argmin(fitness)])
     best = [row["best"] for row in result.history]
     assert best == [fitness[: 50 * (g + 1)].min() for g in range(4)]
@@ -132,7 +131,7 @@ def test_random_mo_keeps_the_non_dominated_feasible_rows_drawn(env2):
     rows = np.concatenate(
         [env2.lower + (env2.upper - env2.lower) * rng.random((50, 7)) for _ in range(6)]
     )
-    problem = NavigationProblem(env2, multi_objective=True)
+    problem = navopt.NavigationProblem(env2, multi_objective=True)
     F, G = problem.evaluate(rows, return_values_of=["F", "G"])
     feasible = np.flatnonzero(np.all(G <= 0, axis=1))
     assert len(feasible) > 3
@@ -146,7 +145,7 @@ def test_default_evaluates_the_documented_row_once(env2):
     assert result.evaluations == 1 and result.generations == 1
     assert result.stop_reason == "algorithm"
     assert result.params == DEFAULT_PARAMS
-    assert result.fitness == evaluate(env2, DEFAULT_PARAMS.to_array()[None, :]).fitness[0]
+    assert result.fitness == navopt.evaluate(env2, DEFAULT_PARAMS.to_array()[None, :]).fitness[0]
     again = navopt.solve(env2, "default", seed=9)
     assert again.fitness == result.fitness and again.history == result.history
 
