@@ -21,6 +21,7 @@ from navopt.evaluation.metrics import METRIC_NAMES
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
+from navopt.study.anytime import anytime
 from navopt.study.definition import (
     RunKey,
     StudyDefinition,
@@ -29,8 +30,9 @@ from navopt.study.definition import (
     scenario_hash,
 )
 
-# 2 added study.planners and runs.kind, 3 study.stall_tolerance; older stores are upgraded
-SCHEMA_VERSION = 3
+# 2 added study.planners and runs.kind, 3 study.stall_tolerance, 4 runs.anytime; older stores
+# are upgraded
+SCHEMA_VERSION = 4
 KINDS = ("algorithm", "planner")
 
 
@@ -55,7 +57,8 @@ RUN_COLUMNS: tuple[tuple[str, str], ...] = (
     ("error", "TEXT"),
     ("worker", "TEXT"),
     ("finished_at", "TEXT NOT NULL"),
-    ("result", "TEXT"),
+    ("anytime", "TEXT"),  # navopt.study.anytime: JSON [[evaluations, best], ...]
+    ("result", "TEXT"),  # last: rows() leaves it out unless asked
 )
 COLUMN_NAMES = tuple(name for name, _ in RUN_COLUMNS)
 KEY_COLUMNS = ("scenario", "algorithm", "run")
@@ -103,6 +106,9 @@ ALTER TABLE runs ADD COLUMN kind {dict(RUN_COLUMNS)["kind"]};
 """,
     2: """
 ALTER TABLE study ADD COLUMN stall_tolerance REAL NOT NULL DEFAULT 0;
+""",
+    3: """
+ALTER TABLE runs ADD COLUMN anytime TEXT;
 """,
 }
 
@@ -284,6 +290,8 @@ class StudyStore:
             present = {r["name"] for r in self.conn.execute("PRAGMA table_info(runs)")}
             if "kind" not in present:  # a version-1 store, read-only: algorithm runs only
                 cols[cols.index("kind")] = "'algorithm' AS kind"
+            if "anytime" not in present:  # versions 1-3, read-only
+                cols[cols.index("anytime")] = "NULL AS anytime"
             stored = self.conn.execute(
                 f"SELECT {', '.join(cols)} FROM runs ORDER BY scenario, algorithm, run"
             ).fetchall()
@@ -299,6 +307,8 @@ class StudyStore:
             data["result"] = self._parsed(data["result"], f"{run}: result")
             if not isinstance(data["result"], dict):
                 raise StudyError(f"{self.path}: {run}: result: not a JSON object")
+        if data["anytime"] is not None:
+            data["anytime"] = self._parsed(data["anytime"], f"{run}: anytime")
         return data
 
     def failed(self) -> int:
@@ -469,6 +479,7 @@ def row_from_reply(
             row.update({name: result["objectives"][name] for name in OBJECTIVE_NAMES})
             row["evaluations"] = result["evaluations"]
             row["generations"] = result["generations"]
+            row["anytime"] = json.dumps(anytime(result["history"]))
         row["reached"] = int(bool(result["reached"]))
         row["collision"] = int(bool(result["collision"]))
         row.update({f"metric_{m}": _real(result["metrics"].get(m)) for m in METRIC_NAMES})
