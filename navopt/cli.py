@@ -139,9 +139,10 @@ def _reported() -> Iterator[None]:
 
 
 def _said(exc: BaseException) -> str:
-    """An exception's message, or a word that it has none that can be printed."""
+    """An exception's message on one line (control characters escaped: a name or a path from a
+    file cannot break the line or recolour the terminal), or a word that it cannot be printed."""
     try:
-        return str(exc)
+        return printable(exc)
     except Exception:
         return "(its message cannot be printed)"
 
