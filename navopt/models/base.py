@@ -111,6 +111,14 @@ def paper_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps) 
     return np.column_stack(np.broadcast_arrays(f1, f2, f3, f4))
 
 
+def serial(kernel, scenario, row, *inputs) -> tuple:
+    """One row through a model's serial kernel `kernel(out, row, *inputs) -> (steps, reached,
+    stuck_at)`, as `FieldModel.navigate_one` returns it."""
+    out = np.empty((scenario.max_steps + 1, 2))
+    steps, reached, stuck_at = kernel(out, row, *inputs)
+    return out[: steps + 1].copy(), int(steps), bool(reached), int(stuck_at)
+
+
 class FieldModel(ABC):
     """A field model, as navopt's evaluation sees it. Subclass it and register an instance
     (`navopt.models.register`, or the entry-point group `navopt.models`); docs/api.md has a worked

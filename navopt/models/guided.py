@@ -60,7 +60,7 @@ from navopt.models.base import (
     FieldModel,
     edge_integral,
     goal_offset,
-    paper_terms,
+    serial,
     stalled,
 )
 
@@ -469,26 +469,14 @@ class GuidedModel(FieldModel):
         return navigate_many(X, inputs(scenario), scenario.edge_grid.arrays)
 
     def navigate_one(self, scenario, row, escape):
-        s = inputs(scenario)
-        out = np.empty((s.max_steps + 1, 2))
-        steps, reached, stuck_at = navigate_into(out, row, s, scenario.edge_grid.arrays)
-        return out[: steps + 1].copy(), int(steps), bool(reached), int(stuck_at)
+        return serial(navigate_into, scenario, row, inputs(scenario), scenario.edge_grid.arrays)
 
     def fitness_terms(self, scenario, X, paths, metrics):
         """The paper's terms with two departures: an unfinished path's f1 grows by the geodesic
         distance it has left, so that failures still point to the goal and a population of
         failures can improve; and f4 credits D1 only as far as the path keeps it, 1 / min(D1,
         max(d_min, D_MIN_FLOOR)), since the guide may carry a path inside D1."""
-        terms = paper_terms(
-            paths.steps,
-            paths.reached,
-            metrics["collisions"] > 0,
-            metrics["rd_back"],
-            metrics["d_min"],
-            X[:, STEP],
-            X[:, D1],
-            scenario.max_steps,
-        )
+        terms = super().fitness_terms(scenario, X, paths, metrics)
         last = paths.points[np.arange(len(X)), paths.steps]
         terms[:, 0] += np.where(paths.reached, 0.0, scenario.precomputed.remaining(last))
         kept = np.maximum(np.asarray(metrics["d_min"], dtype=float), D_MIN_FLOOR)

@@ -41,6 +41,7 @@ from navopt.models.base import (
     attraction,
     edge_integral,
     goal_offset,
+    serial,
     stalled,
 )
 
@@ -209,10 +210,7 @@ class PaperModel(FieldModel):
         return navigate_many(X, inputs(scenario, escape))
 
     def navigate_one(self, scenario, row, escape):
-        s = inputs(scenario, escape)
-        out = np.empty((s.max_steps + 1, 2))
-        steps, reached, stuck_at = navigate_into(out, row, s)
-        return out[: steps + 1].copy(), int(steps), bool(reached), int(stuck_at)
+        return serial(navigate_into, scenario, row, inputs(scenario, escape))
 
 
 MODEL = PaperModel()
