@@ -817,7 +817,12 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
         label=f"{algo.upper()} path",
     )
     if ax_conv is not None:
-        draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations")
+        ylabel = (
+            "least length f1 of a feasible path so far"
+            if result.get("multi_objective")
+            else "best fitness so far (eq. 12)"
+        )
+        draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations", ylabel=ylabel)
         facts = [f"{len(history)} generations"]
         if "evaluations" in result:
             facts.append(f"{result['evaluations']} evaluations")

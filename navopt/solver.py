@@ -73,6 +73,8 @@ class SolveResult(RunRecord):
     stuck: bool  # the navigator detected a local minimum on the way (navopt.evaluation.navigator)
     path: np.ndarray
     history: list[dict[str, float]] = field(default_factory=list)
+    # the history's "best": eq. 12's fitness, or (multi-objective) the least feasible length f1
+    multi_objective: bool = False
     reference: dict[str, Any] = field(
         default_factory=dict
     )  # navopt.geometry.optimum.against_optimum
@@ -98,6 +100,7 @@ class SolveResult(RunRecord):
             "time_s": self.time_s,
             "stop_reason": self.stop_reason,
             "history": self.history,
+            "multi_objective": self.multi_objective,
             **self.reference,
         }
 
@@ -313,5 +316,6 @@ def solve(
         stuck=path.stuck,
         path=path.points,
         history=run.history,
+        multi_objective=run.multi_objective,
         reference=verdict.reference,
     )

@@ -3,6 +3,7 @@ functions, and the modules they live in import as modules (their names differ)."
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import re
 from pathlib import Path
@@ -37,3 +38,25 @@ def test_every_module_docs_api_lists_imports_as_a_module():
         scope: dict = {}
         exec(f"import navopt.{name} as m", scope)
         assert inspect.ismodule(scope["m"]), name
+
+
+def test_every_dotted_name_the_docs_give_imports():
+    """Each `navopt.a.b.c` in docs/*.md and the README names a module or an attribute of one."""
+    texts = [p.read_text(encoding="utf-8") for p in sorted((REPO / "docs").glob("*.md"))]
+    texts.append((REPO / "README.md").read_text(encoding="utf-8"))
+    names = {n for t in texts for n in re.findall(r"navopt(?:\.[A-Za-z_]\w*)+", t)}
+    assert len(names) > 50
+    missing = []
+    for name in sorted(names):
+        parts = name.split(".")
+        for k in range(len(parts), 0, -1):
+            try:
+                found = importlib.import_module(".".join(parts[:k]))
+                break
+            except ImportError:
+                continue
+        for attribute in parts[k:]:
+            found = getattr(found, attribute, None)
+        if found is None:
+            missing.append(name)
+    assert missing == []

@@ -490,3 +490,14 @@ def test_save_rejects_an_unknown_format(tmp_path):
     with pytest.raises(ValueError, match="unsupported figure format"):
         plot.save(small_figure(), tmp_path / "figure.jpeg")
     assert leftovers(tmp_path, set()) == []
+
+
+def test_a_multi_objective_results_convergence_is_labelled_by_what_it_plots(env2):
+    """NSGA-II's history is the least feasible length, not eq. 12's fitness: the panel says so."""
+    result = navopt.solve(env2, "nsga2", seed=0, stop=StopRule(max_evals=200)).to_dict()
+    assert result["multi_objective"] is True
+    labels = [ax.get_ylabel() for ax in plot.result_figure(result, env2).axes]
+    assert "least length f1 of a feasible path so far" in labels
+    single = navopt.solve(env2, "sa", seed=0, stop=StopRule(max_evals=100)).to_dict()
+    labels = [ax.get_ylabel() for ax in plot.result_figure(single, env2).axes]
+    assert "best fitness so far (eq. 12)" in labels
