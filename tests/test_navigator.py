@@ -8,7 +8,7 @@ import math
 import brute_force
 import numpy as np
 import pytest
-from conftest import build, params, step_lengths
+from conftest import SCENARIO_DIR, build, params, step_lengths
 
 import navopt
 from navopt import FieldParams, navigate, navigate_batch
@@ -175,3 +175,27 @@ def test_batch_rejects_wrong_width(env2):
 def test_path_length_property(empty):
     path = navigate(empty, params(step=0.5))
     assert path.length == pytest.approx(0.5 * path.steps, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["env2", "maze"])
+def test_small_batches_run_serially_and_give_the_rows_a_large_batch_gives(name):
+    """Below PARALLEL_ROWS a batch runs on the calling thread (navigation and metrics); every
+    row's path and metrics are those it gets in a parallel batch, to the bit."""
+    from navopt.evaluation.problem import evaluate
+    from navopt.models.base import PARALLEL_ROWS
+
+    scenario = navopt.Scenario.load(SCENARIO_DIR / f"{name}.json")
+    rng = np.random.default_rng(3)
+    X = scenario.lower + rng.random((2 * PARALLEL_ROWS, 7)) * (scenario.upper - scenario.lower)
+    whole = evaluate(scenario, X)
+    for lo in range(0, len(X), PARALLEL_ROWS // 2):
+        part = evaluate(scenario, X[lo : lo + PARALLEL_ROWS // 2])
+        np.testing.assert_array_equal(
+            part.paths.steps, whole.paths.steps[lo : lo + len(part.fitness)]
+        )
+        for k, steps in enumerate(part.paths.steps):
+            np.testing.assert_array_equal(
+                part.paths.points[k, : steps + 1], whole.paths.points[lo + k, : steps + 1]
+            )
+        for key, values in part.metrics.items():
+            np.testing.assert_array_equal(values, whole.metrics[key][lo : lo + len(values)])

@@ -39,6 +39,7 @@ from navopt.geometry.workspace import (
     point_segment_dist_sq,
     segments_touch,
 )
+from navopt.models.base import PARALLEL_ROWS
 
 TURN_EPS = 1e-6  # rad; a smaller turn counts as straight (float noise is ~1e-14 rad here)
 
@@ -265,7 +266,13 @@ def clearance_inputs(scenario) -> tuple:
 
 def measure_batch(scenario, batch) -> dict[str, np.ndarray]:
     """Every metric of every path of a `PathBatch`, as arrays keyed by METRIC_NAMES."""
-    table = _measure_many(batch.points, batch.steps, *clearance_inputs(scenario))
+    inputs = clearance_inputs(scenario)
+    if len(batch.steps) < PARALLEL_ROWS:  # as the navigation: too few to wake the threads
+        table = np.empty((len(batch.steps), len(METRIC_NAMES)))
+        for k, steps in enumerate(batch.steps):
+            _measure_one(table[k], batch.points[k], steps + 1, *inputs)
+    else:
+        table = _measure_many(batch.points, batch.steps, *inputs)
     return {name: table[:, i] for i, name in enumerate(METRIC_NAMES)}
 
 

@@ -29,6 +29,10 @@ Q_GOAL, K1, Q_OBS, K2, D1, D2, STEP = range(7)
 STUCK_WINDOW = 20  # steps
 STUCK_PROGRESS = 0.2  # net displacement / (STUCK_WINDOW * S_w) below which the robot is stuck
 D_MIN_FLOOR = 0.01  # f3 = 1/max(d_min, D_MIN_FLOOR): finite (at most 100) on a collision
+# A batch of fewer rows runs on the calling thread: waking numba's thread pool costs more than it
+# gains there, and far more when another process holds a core (one row: 0.23 ms on one thread,
+# 16 ms on two beside a busy process; benchmarks/README.md).
+PARALLEL_ROWS = 8
 
 # error_model="numpy": a float division by zero would give inf/nan instead of raising, which
 # spares a test and a branch per division (~14% of a navigation). None can happen in range: there
@@ -109,6 +113,19 @@ def paper_terms(steps, reached, collision, rd_back, d_min, step, d1, max_steps) 
     f3 = 1.0 / np.maximum(np.asarray(d_min, dtype=float), D_MIN_FLOOR)
     f4 = 1.0 / np.asarray(d1, dtype=float)
     return np.column_stack(np.broadcast_arrays(f1, f2, f3, f4))
+
+
+def row_by_row(kernel, scenario, X, *inputs) -> tuple:
+    """The rows of X through a model's serial kernel on this thread, as `navigate_batch` returns
+    them: for batches of fewer than PARALLEL_ROWS rows."""
+    n = len(X)
+    points = np.empty((n, scenario.max_steps + 1, 2))
+    steps = np.empty(n, dtype=np.int64)
+    reached = np.empty(n, dtype=np.bool_)
+    stuck_at = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        steps[k], reached[k], stuck_at[k] = kernel(points[k], X[k], *inputs)
+    return points, steps, reached, stuck_at
 
 
 def serial(kernel, scenario, row, *inputs) -> tuple:

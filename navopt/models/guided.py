@@ -53,6 +53,7 @@ from navopt.models.base import (
     D_MIN_FLOOR,
     K1,
     K2,
+    PARALLEL_ROWS,
     Q_GOAL,
     Q_OBS,
     STEP,
@@ -60,6 +61,7 @@ from navopt.models.base import (
     FieldModel,
     edge_integral,
     goal_offset,
+    row_by_row,
     serial,
     stalled,
 )
@@ -466,7 +468,10 @@ class GuidedModel(FieldModel):
         return _field_points(points, params.to_array(), inputs(scenario), grid)
 
     def navigate_batch(self, scenario, X, escape):  # no local minima: escape does not apply
-        return navigate_many(X, inputs(scenario), scenario.edge_grid.arrays)
+        s, grid = inputs(scenario), scenario.edge_grid.arrays
+        if len(X) < PARALLEL_ROWS:
+            return row_by_row(navigate_into, scenario, X, s, grid)
+        return navigate_many(X, s, grid)
 
     def navigate_one(self, scenario, row, escape):
         return serial(navigate_into, scenario, row, inputs(scenario), scenario.edge_grid.arrays)

@@ -33,6 +33,7 @@ from navopt.models.base import (
     D2,
     K1,
     K2,
+    PARALLEL_ROWS,
     Q_GOAL,
     Q_OBS,
     STEP,
@@ -41,6 +42,7 @@ from navopt.models.base import (
     attraction,
     edge_integral,
     goal_offset,
+    row_by_row,
     serial,
     stalled,
 )
@@ -207,7 +209,10 @@ class PaperModel(FieldModel):
         )
 
     def navigate_batch(self, scenario, X, escape):
-        return navigate_many(X, inputs(scenario, escape))
+        s = inputs(scenario, escape)
+        if len(X) < PARALLEL_ROWS:
+            return row_by_row(navigate_into, scenario, X, s)
+        return navigate_many(X, s)
 
     def navigate_one(self, scenario, row, escape):
         return serial(navigate_into, scenario, row, inputs(scenario, escape))
