@@ -41,7 +41,7 @@ DELTAS = tuple(float(d) for d in np.logspace(-4, 0, 13))
 ALPHA = 0.05  # significance level of the Nemenyi post-hoc test drawn in the CD figure
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compared by identity
 class Profile:
     """One run's best-so-far fitness as a step function of evaluations: `best[i]` holds from
     `evaluations[i]` evaluations until the next record; inf where nothing feasible was known."""
@@ -90,16 +90,24 @@ def runtime_profile(
             continue
         if row["algorithm"] in skip:
             continue
-        best = np.array([_real(h["best"]) for h in history])
+        try:
+            best = np.array([_real(h["best"]) for h in history])
+            evaluations = np.array([int(h["evaluations"]) for h in history])
+            params = tuple(float(result["params"][n]) for n in PARAM_NAMES)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise StudyError(
+                f"run {row['scenario']}/{row['algorithm']}/{row['run']}: its result's history "
+                f"or params cannot be read ({type(exc).__name__}: {exc})"
+            ) from None
         out.append(
             Profile(
                 scenario=row["scenario"],
                 algorithm=row["algorithm"],
                 run=int(row["run"]),
                 seed=int(row["seed"]),
-                evaluations=np.array([int(h["evaluations"]) for h in history]),
+                evaluations=evaluations,
                 best=np.minimum.accumulate(best),
-                params=tuple(float(result["params"][n]) for n in PARAM_NAMES),
+                params=params,
             )
         )
     return out
@@ -288,6 +296,11 @@ class Ranking:
     def tested(self) -> bool:
         return self.p_value is not None
 
+    def ranks_text(self) -> str:
+        """The average ranks, best first: `hgsa 1.33, ga 1.67, sa 3.00`."""
+        ordered = sorted(self.average_ranks.items(), key=lambda kv: kv[1])
+        return ", ".join(f"{a} {v:.2f}" for a, v in ordered)
+
 
 def friedman(profiles: Sequence[Profile], budget: int, *, alpha: float = ALPHA) -> Ranking:
     """Rank the algorithms across scenarios at `budget` evaluations (see `Ranking`)."""
@@ -345,12 +358,9 @@ def ranking_markdown(rankings: Sequence[Ranking]) -> str:
         "|---:|---:|---:|---:|---|",
     ]
     for r in rankings:
-        ranks = ", ".join(
-            f"{a} {v:.2f}" for a, v in sorted(r.average_ranks.items(), key=lambda kv: kv[1])
-        )
         lines.append(
             f"| {r.budget:,} | {len(r.scenarios)} | {shown(r.statistic, '.3f')} "
-            f"| {shown(r.p_value, '.3g')} | {ranks or '–'} |"
+            f"| {shown(r.p_value, '.3g')} | {r.ranks_text() or '–'} |"
         )
     notes = [f"- {r.note}" for r in rankings if r.note]
     return "\n".join([*lines, "", *notes, ""] if notes else [*lines, ""])
@@ -486,7 +496,7 @@ def replayed(profile: Profile) -> list[float]:
     values = np.full(profile.length, first)
     for e, b in zip(profile.evaluations, profile.best, strict=True):
         if math.isfinite(b):
-            values[e - 1 :] = b
+            values[max(int(e), 1) - 1 :] = b
     return values.tolist()
 
 
@@ -584,8 +594,12 @@ def write_anytime(
         for name in sorted(multi_objective_algorithms(study["algorithms"]))
     }
     order = {name: k for k, name in enumerate([*scenarios, *study["algorithms"]])}
+    try:
+        found = runtime_profile(rows, skip=left_out)
+    except StudyError as exc:
+        raise StudyError(f"{store}: {exc}") from None
     profiles = sorted(
-        runtime_profile(rows, skip=left_out),
+        found,
         key=lambda p: (order.get(p.scenario, 0), order.get(p.algorithm, 0), p.run),
     )  # the study's order of scenarios and algorithms, as the report keeps it
     if not profiles:

@@ -818,6 +818,66 @@ def study(
         typer.echo(f"report: {out / 'table.md'}")
 
 
+MAX_BUDGETS = 20  # columns of the fixed-budget table, each with its own Friedman test
+
+
+def _budgets(text: str) -> list[int]:
+    """`--budgets 100,1000,10000`: positive whole numbers of evaluations."""
+    try:
+        budgets = [int(part) for part in text.split(",")]
+    except ValueError:
+        budgets = []
+    if not budgets or min(budgets) < 1 or len(budgets) > MAX_BUDGETS:
+        raise UsageProblem(
+            f"--budgets {text!r}: expected 1 to {MAX_BUDGETS} positive whole numbers "
+            "separated by commas"
+        )
+    return budgets
+
+
+@app.command()
+def anytime(
+    store: Annotated[Path, typer.Argument(help="Study store (navopt study --store).")],
+    out: Annotated[Path, typer.Option(help="Output directory.")],
+    budgets: Annotated[
+        str, typer.Option(help="Evaluations of the fixed-budget tables, comma-separated.")
+    ] = "100,1000,10000",
+    ioh: Annotated[
+        bool, typer.Option("--ioh", help="Also export the runs for IOHanalyzer (into DIR/ioh).")
+    ] = False,
+):
+    """Anytime analysis of a study's stored runs: ECDFs, fixed-budget tables, ranks across
+    scenarios, a tidy CSV and (--ioh) IOHprofiler's format."""
+    with _reported():
+        import importlib.util
+
+        from navopt.anytime import write_anytime
+
+        chosen = _budgets(budgets)
+        _output_dir(out, "--out")
+        if ioh and importlib.util.find_spec("ioh") is None:
+            raise UsageProblem('--ioh: needs the ioh package (pip install "navopt[ioh]")')
+        report = write_anytime(store, out, budgets=chosen, ioh=ioh)
+        tested = [r for r in report.rankings if r.tested]
+        typer.echo(
+            f"{store}: {len(report.profiles)} runs of "
+            f"{len({p.algorithm for p in report.profiles})} algorithms on "
+            f"{len({p.scenario for p in report.profiles})} scenarios"
+            + "".join(f"; {name} left out ({why})" for name, why in report.left_out.items())
+        )
+        for r in report.rankings:
+            if r.tested:
+                typer.echo(
+                    f"  {r.budget:,} evaluations: Friedman p = {r.p_value:.3g}; "
+                    f"average ranks {r.ranks_text()}"
+                )
+            else:
+                typer.echo(f"  {r.note}")
+        if not tested:
+            typer.echo("  no cd.png: no budget allowed a Friedman test")
+        typer.echo(f"written: {', '.join(sorted(report.files))} in {out}")
+
+
 @contextmanager
 def _study_progress():
     """A progress bar over runs on stderr when it is a terminal, else one line per run."""
