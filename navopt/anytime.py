@@ -75,20 +75,15 @@ class Profile:
         return np.where(first < len(self.best), hit, np.inf)
 
 
-def runtime_profile(
-    rows: Iterable[Mapping[str, Any]], *, skip: Iterable[str] = ()
-) -> list[Profile]:
+def runtime_profile(rows: Iterable[Mapping[str, Any]]) -> list[Profile]:
     """The `Profile` of every run in `rows` (`load_rows(store, with_result=True)`) that has a
-    history: planner runs, failed runs, runs without a history and the algorithms named in
-    `skip` are left out."""
-    skip = set(skip)
+    history: planner runs, failed runs and runs without a history are left out. (A study holds
+    single-objective algorithms only, so every history is of eq. 12.)"""
     out = []
     for row in rows:
         result = row.get("result") or {}
         history = result.get("history") or []
         if row.get("kind", "algorithm") != "algorithm" or row["status"] != "ok" or not history:
-            continue
-        if row["algorithm"] in skip:
             continue
         try:
             best = np.array([_real(h["best"]) for h in history])
@@ -117,21 +112,6 @@ def _real(value) -> float:
     """A history's best as a float: null (nothing feasible yet) and NaN become inf."""
     value = math.inf if value is None else float(value)
     return math.inf if math.isnan(value) else value
-
-
-def multi_objective_algorithms(names: Iterable[str]) -> set[str]:
-    """The names whose installed plugin is multi-objective: their history records the least
-    length among the feasible solutions, not eq. 12, so they are not comparable here."""
-    from navopt.registry import PluginError, load_plugin
-
-    out = set()
-    for name in names:
-        try:
-            if load_plugin(name).multi_objective:
-                out.add(name)
-        except PluginError:  # not installed here: its runs are read as single-objective
-            pass
-    return out
 
 
 def _names(profiles: Sequence[Profile], attribute: str) -> list[str]:
@@ -570,7 +550,6 @@ class AnytimeReport:
     profiles: list[Profile]
     cells: list[dict[str, Any]]  # the rows of fixed_budget.csv
     rankings: list[Ranking]  # one per budget
-    left_out: dict[str, str]  # algorithm → why its runs are not analysed
 
 
 def write_anytime(
@@ -589,13 +568,9 @@ def write_anytime(
         study = db.study
         scenarios = db.scenarios()
         rows = db.rows(with_result=True)
-    left_out = {
-        name: "multi-objective: its history records the least length, not eq. 12"
-        for name in sorted(multi_objective_algorithms(study["algorithms"]))
-    }
     order = {name: k for k, name in enumerate([*scenarios, *study["algorithms"]])}
     try:
-        found = runtime_profile(rows, skip=left_out)
+        found = runtime_profile(rows)
     except StudyError as exc:
         raise StudyError(f"{store}: {exc}") from None
     profiles = sorted(
@@ -620,13 +595,13 @@ def write_anytime(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = {}
-    if ioh:  # first: the step most likely to fail leaves nothing written
+    if ioh:  # first: when the step most likely to fail fails, no other file is written
         files["ioh"] = out / "ioh"
         with atomic_dir(files["ioh"]) as tmp:
             export_ioh(profiles, scenarios, tmp, study_name=Path(store).name)
     texts = {
         "fixed_budget.md": anytime_markdown(
-            Path(store).name, profiles, rows, known, goals, cells, rankings, budgets, left_out
+            Path(store).name, profiles, rows, known, goals, cells, rankings, budgets
         ),
         "fixed_budget.csv": fixed_budget_csv(cells),
         "anytime.csv": tidy_csv(profiles),
@@ -637,7 +612,9 @@ def write_anytime(
     for name, fig in figures.items():
         files[name] = out / name
         save(fig, files[name], dpi=dpi)
-    return AnytimeReport(out, files, profiles, cells, rankings, left_out)
+    if not tested:  # a cd.png of an earlier analysis would be read as this one's
+        (out / "cd.png").unlink(missing_ok=True)
+    return AnytimeReport(out, files, profiles, cells, rankings)
 
 
 def anytime_markdown(
@@ -649,7 +626,6 @@ def anytime_markdown(
     cells: Sequence[Mapping[str, Any]],
     rankings: Sequence[Ranking],
     budgets: Sequence[int],
-    left_out: Mapping[str, str],
 ) -> str:
     """fixed_budget.md: what was analysed, the fixed-budget table, the across-scenario ranks."""
     tested = [r for r in rankings if r.tested]
@@ -662,7 +638,6 @@ def anytime_markdown(
         "are left out).",
         "",
     ]
-    lines += [f"Left out: {name} ({why}).\n" for name, why in left_out.items()]
     lines += [
         "## Best so far at fixed budgets",
         "",

@@ -863,7 +863,6 @@ def anytime(
             f"{store}: {len(report.profiles)} runs of "
             f"{len({p.algorithm for p in report.profiles})} algorithms on "
             f"{len({p.scenario for p in report.profiles})} scenarios"
-            + "".join(f"; {name} left out ({why})" for name, why in report.left_out.items())
         )
         for r in report.rankings:
             if r.tested:

@@ -102,9 +102,6 @@ def test_profiles_leave_out_planners_failed_runs_and_runs_without_history():
     assert keys(runtime_profile(ROWS)) == [
         (r["scenario"], r["algorithm"], r["run"]) for r in ROWS[:8]
     ]
-    assert keys(runtime_profile(ROWS, skip={"sa"})) == [
-        (r["scenario"], "ga", r["run"]) for r in ROWS[:8] if r["algorithm"] == "ga"
-    ]
 
 
 def test_a_profile_is_a_step_function_of_evaluations():
@@ -343,6 +340,10 @@ def test_the_command_writes_the_analysis_and_refuses_bad_input(store, tmp_path):
     ]
     markdown = (out / "fixed_budget.md").read_text()
     assert "| env1 | ga | " in markdown and "– 0/2 |" in markdown
+    again = runner.invoke(app, ["anytime", str(store), "--out", str(out), "--budgets", "5000"])
+    assert again.exit_code == 0 and "no cd.png" in again.output
+    assert not (out / "cd.png").exists()  # not the earlier analysis's
+    assert "No budget allowed a Friedman test" in (out / "fixed_budget.md").read_text()
     for args, said in [
         (["--budgets", "100,x"], "--budgets '100,x'"),
         (["--budgets", "0"], "--budgets '0'"),
