@@ -311,6 +311,10 @@ def friedman(profiles: Sequence[Profile], budget: int, *, alpha: float = ALPHA) 
             average_ranks=ranks,
             note="no Friedman test: scipy's needs at least 3 algorithms; average ranks only",
         )
+    if (rankdata(table, axis=1) == (len(algorithms) + 1) / 2).all():
+        return Ranking(
+            **base, average_ranks=ranks, note="no test: every scenario ties all the algorithms"
+        )
     import pandas as pd
     import scikit_posthocs as sp
 
@@ -376,7 +380,7 @@ def ecdf_figure(
         a: sum(1 for p in profiles if p.algorithm == a and p.scenario in targets)
         for a in algorithms
     }
-    for ax, (title, curves) in zip(axes, panels, strict=False):
+    for panel, (ax, (title, curves)) in enumerate(zip(axes, panels, strict=False)):
         for k, algorithm in enumerate(algorithms):
             if algorithm in curves:
                 ax.plot(
@@ -385,9 +389,7 @@ def ecdf_figure(
                     drawstyle="steps-post",
                     color=series_color(k),
                     linewidth=1.6,
-                    label=f"{algorithm} ({runs[algorithm]} runs)"
-                    if title == panels[0][0]
-                    else algorithm,
+                    label=f"{algorithm} ({runs[algorithm]} runs)" if panel == 0 else algorithm,
                     gid="ecdf",
                 )
         ax.set_xscale("log")

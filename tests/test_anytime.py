@@ -206,6 +206,13 @@ def test_friedman_says_why_it_does_not_test():
     )
     assert not two.tested and two.average_ranks == {"ga": 1.5, "sa": 1.5}
     assert "at least 3 algorithms" in two.note
+    ties = friedman(
+        runtime_profile(
+            _ranked_rows({s: {"ga": 1.0, "sa": 1.0, "x": 1.0} for s in ("s1", "s2", "s3")})
+        ),
+        10,
+    )
+    assert not ties.tested and "ties" in ties.note and ties.average_ranks["x"] == 2.0
     late = friedman(runtime_profile(_ranked_rows({"s1": {"ga": 1.0}, "s2": {"ga": 2.0}})), 10)
     assert not late.tested and "1 algorithm" in late.note
 
