@@ -647,7 +647,8 @@ def anytime_markdown(
         "Each cell: the median [first, third quartile] of the best-so-far fitness (eq. 12, "
         "lower is better) after that many evaluations, over the runs that got that far (n of "
         "N runs); – where none did. A run that stopped earlier (its stop rule) is not counted "
-        "at a larger budget. An improvement counts at the end of the generation that made it.",
+        "at a larger budget, nor at a budget before its first generation ended. An improvement "
+        "counts at the end of the generation that made it.",
         "",
         "## Across scenarios",
         "",
