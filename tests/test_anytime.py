@@ -31,7 +31,8 @@ from navopt.anytime import (
 from navopt.cli import app
 from navopt.files import atomic_dir
 from navopt.params import PARAM_NAMES
-from navopt.study import StudyDefinition, StudyError, load_rows, run_study
+from navopt.study import RunKey, StudyDefinition, StudyError, StudyStore, load_rows, run_study
+from navopt.study.store import row_from_reply
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = dict.fromkeys(PARAM_NAMES, 1.0)
@@ -366,18 +367,13 @@ def test_the_command_writes_the_analysis_and_refuses_bad_input(store, tmp_path):
 
 
 def test_a_store_without_histories_is_refused(tmp_path):
-    path = tmp_path / "planners.db"
-    run_study(
-        StudyDefinition.build(
-            [str(REPO / "scenarios" / "env1.json")],
-            [],
-            1,
-            planners=["ompl-rrtconnect"],
-            budget="100",
-        ),
-        path,
-        workers=1,
-    )
-    with pytest.raises(StudyError, match="no run to analyse"):
+    """A store whose every run failed (written here as the driver would store them)."""
+    path = tmp_path / "failed.db"
+    study = StudyDefinition.build([str(REPO / "scenarios" / "env1.json")], ["ga"], 2)
+    with StudyStore.create_or_resume(path, study) as db:
+        for run in range(2):
+            reply = {"status": "failed", "error": "boom"}
+            db.put(row_from_reply(RunKey("env1", "ga", run), "algorithm", reply, 1))
+    with pytest.raises(StudyError, match="failed.db: no run to analyse"):
         write_anytime(path, tmp_path / "out")
     assert not (tmp_path / "out").exists()
