@@ -855,8 +855,10 @@ def anytime(
 
         chosen = _budgets(budgets)
         _output_dir(out, "--out")
-        if ioh and importlib.util.find_spec("ioh") is None:
-            raise UsageProblem('--ioh: needs the ioh package (pip install "navopt[ioh]")')
+        if ioh:
+            if importlib.util.find_spec("ioh") is None:
+                raise UsageProblem('--ioh: needs the ioh package (pip install "navopt[ioh]")')
+            _output_dir(out / "ioh", "--out")
         report = write_anytime(store, out, budgets=chosen, ioh=ioh)
         tested = [r for r in report.rankings if r.tested]
         typer.echo(

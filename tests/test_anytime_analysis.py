@@ -239,6 +239,11 @@ def test_an_output_folder_is_replaced_only_when_complete(tmp_path):
         (tmp / "new.txt").write_text("new")
     assert [f.name for f in target.iterdir()] == ["new.txt"]
     assert [f.name for f in tmp_path.iterdir()] == ["ioh"]
+    (tmp_path / "file").write_text("keep")
+    with pytest.raises(NotADirectoryError), atomic_dir(tmp_path / "file"):
+        pass
+    assert (tmp_path / "file").read_text() == "keep"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["file", "ioh"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -363,6 +368,12 @@ def test_the_command_writes_the_analysis_and_refuses_bad_input(store, tmp_path):
     assert missing.exit_code == 2 and "no.db: no such study store" in missing.output
     not_a_dir = runner.invoke(app, ["anytime", str(store), "--out", str(store)])
     assert not_a_dir.exit_code == 2 and "--out" in not_a_dir.output
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "ioh").write_text("a file of the user's")
+    taken = runner.invoke(app, ["anytime", str(store), "--out", str(tmp_path / "c"), "--ioh"])
+    assert taken.exit_code == 2 and "ioh: exists and is not a directory" in taken.output
+    assert [f.name for f in (tmp_path / "c").iterdir()] == ["ioh"]
+    assert (tmp_path / "c" / "ioh").read_text() == "a file of the user's"
     assert not (tmp_path / "b").exists()
 
 
