@@ -258,7 +258,8 @@ def fixed_budget_markdown(cells: Sequence[Mapping[str, Any]], budgets: Sequence[
 class Ranking:
     """The algorithms ranked per scenario by their median best so far after `budget`
     evaluations (1 = least), over the scenarios where every algorithm has a run that got that
-    far. `statistic`/`p_value` are scipy's Friedman test; `pairwise` the Nemenyi p-values
+    far; an algorithm none of whose runs got that far is left out, and `note` names it.
+    `statistic`/`p_value` are scipy's Friedman test; `pairwise` the Nemenyi p-values
     (scikit-posthocs, a DataFrame) and `critical_difference` the least difference of average
     ranks it calls significant at ALPHA. Without a test they are None and `note` says why."""
 
@@ -289,19 +290,28 @@ def friedman(profiles: Sequence[Profile], budget: int, *, alpha: float = ALPHA) 
         for c in fixed_budget(profiles, (budget,))
         if c["median"] is not None
     }
-    algorithms = tuple(_names(profiles, "algorithm"))
+    reached = {a for _, a in medians}
+    algorithms = tuple(a for a in _names(profiles, "algorithm") if a in reached)
+    short = [a for a in _names(profiles, "algorithm") if a not in reached]
     scenarios = tuple(
         s for s in _names(profiles, "scenario") if all((s, a) in medians for a in algorithms)
     )
     base = {"budget": int(budget), "scenarios": scenarios, "algorithms": algorithms}
+    if short:  # e.g. `default`, one evaluation: it would leave no scenario to rank on
+        base["note"] = f"left out at {budget:,} evaluations (no run got that far): " + ", ".join(
+            short
+        )
     if len(algorithms) < 2 or len(scenarios) < 2:
         return Ranking(
-            **base,
-            note=(
-                f"no test at {budget:,} evaluations: it needs at least 2 algorithms and 2 "
-                f"scenarios where every algorithm has a run that got that far; "
-                f"{len(algorithms)} algorithm(s), {len(scenarios)} such scenario(s)"
-            ),
+            **{
+                **base,
+                "note": (
+                    f"no test at {budget:,} evaluations: it needs at least 2 algorithms and 2 "
+                    f"scenarios where every algorithm has a run that got that far; "
+                    f"{len(algorithms)} algorithm(s), {len(scenarios)} such scenario(s)"
+                    + (f" ({base['note']})" if short else "")
+                ),
+            }
         )
     table = np.array([[medians[(s, a)] for a in algorithms] for s in scenarios])
     ranks = dict(zip(algorithms, rankdata(table, axis=1).mean(axis=0).tolist(), strict=True))

@@ -870,7 +870,7 @@ def anytime(
             if r.tested:
                 typer.echo(
                     f"  {r.budget:,} evaluations: Friedman p = {r.p_value:.3g}; "
-                    f"average ranks {r.ranks_text()}"
+                    f"average ranks {r.ranks_text()}" + (f"; {r.note}" if r.note else "")
                 )
             else:
                 typer.echo(f"  {r.note}")

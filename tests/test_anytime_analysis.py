@@ -196,6 +196,12 @@ def test_friedman_ranks_algorithms_across_scenarios():
     # Demšar (2006), Table 5(a): q_0.05 = 2.343 for 3 algorithms; CD = q·sqrt(k(k+1)/(6N))
     assert ranking.critical_difference == pytest.approx(2.343 * math.sqrt(12 / 24), abs=1e-3)
     assert ranking.ranks_text() == "sa 1.00, hgsa 2.25, ga 2.75"
+    # an algorithm no run of which got that far (`default`: one evaluation) is left out
+    one_evaluation = _ranked_rows(medians) + [row(s, "default", 0, [(1, 50.0)]) for s in medians]
+    without = friedman(runtime_profile(one_evaluation), 10)
+    assert without.tested and without.algorithms == ("ga", "sa", "hgsa")
+    assert without.average_ranks == ranking.average_ranks
+    assert without.note == "left out at 10 evaluations (no run got that far): default"
 
 
 def test_friedman_says_why_it_does_not_test():
