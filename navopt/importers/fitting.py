@@ -22,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 import skfmm
-from scipy.ndimage import distance_transform_edt, label
+from scipy.ndimage import label
 
 from navopt.geometry.optimum import NoPathError, free_part, optimal_length
 from navopt.geometry.overlay import union
+from navopt.geometry.raster import Raster
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
@@ -41,21 +42,15 @@ class Measures:
 def measure(scenario: Scenario) -> Measures:
     """Raises NoPathError if the goal cannot be reached from the start."""
     region = _region(scenario)
-    xmin, ymin, xmax, ymax = scenario.bounds
-    pixel = max(xmax - xmin, ymax - ymin) / RASTER
-    nx, ny = (max(1, math.ceil(side / pixel)) for side in (xmax - xmin, ymax - ymin))
-    hx, hy = (xmax - xmin) / nx, (ymax - ymin) / ny
-    gx, gy = np.meshgrid(xmin + hx * (np.arange(nx) + 0.5), ymin + hy * (np.arange(ny) + 0.5))
-    inside = np.zeros((ny + 2, nx + 2), dtype=bool)  # a frame of outside pixels: the walls
-    inside[1:-1, 1:-1] = shapely.contains_xy(region, gx, gy)
-    clearance = distance_transform_edt(inside, sampling=(hy, hx))[1:-1, 1:-1]
-    clearance = np.maximum(clearance - 0.5 * max(hx, hy), 0.0)  # from pixel centres to walls
+    pixels = Raster.pixels(scenario.bounds, RASTER, region)
+    gx, gy, hx, hy = pixels.gx, pixels.gy, pixels.hx, pixels.hy
+    clearance = np.maximum(pixels.clearance() - 0.5 * max(hx, hy), 0.0)  # centres to walls
     start, goal = (
         _pixel(p, scenario.bounds, hx, hy, clearance.shape) for p in (scenario.start, scenario.goal)
     )
     # a passage narrower than a pixel leaves no clearance to measure: call it a quarter pixel
     bottleneck = max(_widest(clearance, start, goal, max(hx, hy)), 0.25 * min(hx, hy))
-    shortest = _geodesic(inside[1:-1, 1:-1], gx, gy, scenario.goal, start, max(hx, hy))
+    shortest = _geodesic(pixels.free, gx, gy, scenario.goal, start, max(hx, hy))
     if not math.isfinite(shortest):
         shortest = optimal_length(scenario)
     return Measures(bottleneck, shortest)

@@ -45,6 +45,7 @@ import skfmm
 from scipy.ndimage import distance_transform_edt, label, map_coordinates
 
 from navopt.geometry.optimum import free_part
+from navopt.geometry.raster import Raster
 from navopt.geometry.spatial import edges_near
 from navopt.geometry.workspace import pack_edges, point_edge_dist_sq
 from navopt.models.base import (
@@ -137,7 +138,8 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     arrival = min(tolerance / 2, 0.5 * min(width, height))
     cells = GUIDE_CELLS
     while True:
-        gx, gy, hx, hy, free = _nodes(bounds, cells, blocked)
+        grid = Raster.nodes(bounds, cells, blocked)
+        gx, gy, hx, hy, free = grid.gx, grid.gy, grid.hx, grid.hy, grid.free
         # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
         radius = max(arrival, 1.5 * max(hx, hy))
         if cells == GUIDE_CELLS << REFINEMENTS or _joined(free, gx, gy, start, goal, radius):
@@ -147,7 +149,7 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
         cells *= 2
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
     reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
-    clearance = distance_transform_edt(free, sampling=(hy, hx))
+    clearance = grid.clearance()
     phi = np.ma.MaskedArray(np.hypot(gx - goal[0], gy - goal[1]) - radius, mask=~free)
     # A margin above the reach would lengthen the route and could not raise d_min.
     top = min(d2_bounds[1], max(d2_bounds[0], reach / MARGIN_PER_D2))
@@ -161,26 +163,6 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
     distance = _filled(skfmm.distance(phi, dx=(hy, hx)), phi) + radius
     walls = pack_edges([room]).segments
     return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
-
-
-def _nodes(bounds, cells: int, blocked) -> tuple:
-    """The grid of `cells` nodes along the bounds' longer side: node coordinates (gx, gy), the
-    spacing (hx, hy), and which nodes are free. The walls' nodes are not, nor any node within half
-    a cell of an obstacle, so that a wall thinner than a cell (a ROS map's one-pixel walls) still
-    blocks a row of nodes the marching cannot cross; a gap narrower than about a cell closes."""
-    xmin, ymin, xmax, ymax = bounds
-    width, height = xmax - xmin, ymax - ymin
-    cell = max(width, height) / (cells - 1)
-    nx = max(int(round(width / cell)) + 1, 3)
-    ny = max(int(round(height / cell)) + 1, 3)
-    hx, hy = width / (nx - 1), height / (ny - 1)
-    gx, gy = np.meshgrid(xmin + hx * np.arange(nx), ymin + hy * np.arange(ny))
-    free = np.ones((ny, nx), dtype=bool)
-    free[[0, -1], :] = False
-    free[:, [0, -1]] = False
-    if not blocked.is_empty:
-        free &= ~shapely.intersects_xy(shapely.buffer(blocked, 0.5 * max(hx, hy)), gx, gy)
-    return gx, gy, hx, hy, free
 
 
 def _joined(free, gx, gy, start, goal, front) -> bool:
