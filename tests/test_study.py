@@ -695,3 +695,34 @@ def test_the_box_plot_legend_names_the_mean_marker_it_draws():
     title = fig._suptitle.get_text()
     assert ("△: mean" if hollow else "▲: mean") in title
     assert ("▲" if hollow else "△") not in title
+
+
+def test_a_pool_that_breaks_between_two_submissions_is_restarted(tmp_path, monkeypatch):
+    """A worker may die while the driver stores another run; the next submit is then refused
+    (BrokenProcessPool). The run is put back, the pool restarted, and the study completes."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from navopt.study.executors import LocalPool
+
+    real = LocalPool.executor
+    refused = []
+
+    def executor(self):
+        pool = real(self)
+        if not refused:  # the first submission meets a pool that has just broken
+            refused.append(True)
+
+            class Broken:
+                def submit(self, *args, **kwargs):
+                    raise BrokenProcessPool("a child process terminated abruptly")
+
+            return Broken()
+        return pool
+
+    monkeypatch.setattr(LocalPool, "executor", executor)
+    study = StudyDefinition.build([ENV1], ["ga"], 2, options={"*": {"pop_size": 10}},
+                                  stop=StopRule(max_evals=200))  # fmt: skip
+    outcome = run_study(study, tmp_path / "s.db", workers=1)
+    assert refused and outcome.computed == 2 and outcome.failed == 0
+    rows = load_rows(tmp_path / "s.db")
+    assert all(r["status"] == "ok" and r["attempts"] == 1 for r in rows)

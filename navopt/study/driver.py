@@ -151,9 +151,18 @@ def _drive(db, definition, todo, backend, found, progress, numba_threads, max_re
     computed = 0
     retried = 0
 
-    def submit(key: RunKey) -> None:
+    def submit(source: deque[RunKey]) -> bool:
+        """Submit the next run of `source`; False (the run put back) if the pool broke since
+        the last wait: a worker died while the driver was storing, and the pool refuses work."""
+        key = source.popleft()
+        try:
+            future = backend.executor().submit(run_task, _task(definition, key, numba_threads))
+        except BrokenProcessPool:
+            source.appendleft(key)
+            return False
         attempts[key] += 1
-        in_flight[backend.executor().submit(run_task, _task(definition, key, numba_threads))] = key
+        in_flight[future] = key
+        return True
 
     def store(key: RunKey, reply: dict[str, Any]) -> None:
         nonlocal computed
@@ -179,11 +188,16 @@ def _drive(db, definition, todo, backend, found, progress, numba_threads, max_re
         return lost
 
     while queue or suspects or in_flight:
+        accepted = True
         if not suspects:
             while queue and (backend.capacity is None or len(in_flight) < backend.capacity):
-                submit(queue.popleft())
+                if not (accepted := submit(queue)):
+                    break
         elif not in_flight:
-            submit(suspects.popleft())
+            accepted = submit(suspects)
+        if not (accepted or in_flight):  # broken with nothing in flight: only a restart helps
+            backend.restart()
+            continue
         lost = settle(wait(in_flight, return_when=FIRST_COMPLETED).done)
         if lost and backend.lose_all_on_crash:
             # The pool is broken: its other futures resolve promptly, with a result or broken.
