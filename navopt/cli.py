@@ -1012,6 +1012,161 @@ def study(
         typer.echo(printable(f"report: {out / REPORT_FILES[0]}"))
 
 
+TunedArg = Annotated[Path, typer.Argument(help="A tuned field from `navopt tune --out`.")]
+PairsOption = Annotated[
+    Path | None,
+    typer.Option(help="Queries from a file: CSV (sx,sy,gx,gy) or JSON ([[sx,sy],[gx,gy]], ...)."),
+]
+
+
+@app.command("tune")
+def tune_map(
+    scenario: ScenarioArg,
+    out: Annotated[Path, typer.Option(help="Write the tuned field JSON here.")],
+    queries: Annotated[
+        int, typer.Option(min=1, max=10_000, help="Training queries drawn from the seed.")
+    ] = 20,
+    heldout: Annotated[
+        int,
+        typer.Option(min=0, max=10_000, help="Held-out queries, drawn apart from the training."),
+    ] = 50,
+    pairs: PairsOption = None,
+    algo: Annotated[
+        str, typer.Option(help="Algorithm plugin name.", autocompletion=_complete_algorithm)
+    ] = "hgsa",
+    seed: SeedOption = 0,
+    max_evals: MaxEvalsOption = None,
+    stall: StallOption = STALL_GENERATIONS,
+    max_generations: MaxGenerationsOption = MAX_GENERATIONS,
+    stall_tol: StallToleranceOption = 0.0,
+    option: AlgorithmOptions = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the tuned field JSON.")] = False,
+    model: ModelOption = None,
+):
+    """Tune one field for every start and goal on SCENARIO's map (training queries drawn from the
+    seed, or --pairs), judge it on held-out queries, and write it to --out."""
+    with _reported():
+        _seed(seed)
+        _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
+        _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
+        _not_inputs([("SCENARIO", scenario), ("--pairs", pairs)], [("--out", out)])
+        from navopt.scenario import Scenario
+        from navopt.tuning import draw_split, read_queries, tune
+
+        spec = Scenario.load(scenario)
+        if model is not None:
+            spec = spec.with_model(model)
+        options = _parse_options(option)
+        _output_file(out, "--out")
+        given = read_queries(pairs) if pairs is not None else None
+        train, held = draw_split(spec, queries, heldout, seed, train=given)
+        with _progress(f"{spec.name} · {algo} · {len(train)} queries") as report:
+            outcome = tune(
+                spec,
+                train,
+                algo,
+                seed=seed,
+                options=options,
+                stop=StopRule(max_evals, stall, max_generations, stall_tol),
+                heldout=held,
+                progress=report,
+            )
+        with _writing("--out"):
+            outcome.field.write(out)
+        document = {**outcome.field.to_dict(), "time_s": outcome.time_s, "latency": outcome.latency}
+        typer.echo(json.dumps(document) if as_json else _tune_summary(outcome, out))
+
+
+def _tune_summary(outcome, out: Path) -> str:
+    tuned = outcome.field
+    lines = [
+        printable(
+            f"{tuned.scenario} · {tuned.algorithm} · seed {tuned.seed}: {tuned.evaluations} "
+            f"evaluations ({tuned.stop_reason}), {outcome.time_s:.2f} s"
+        )
+    ]
+    for name, figures in tuned.figures.items():
+        ratio = figures["length_ratio_same_clearance"]
+        shown = (
+            f"ratio at equal clearance {ratio['median']:.3f} median, {ratio['worst']:.3f} worst"
+            if ratio["median"] is not None
+            else "no ratio"
+        )
+        lines.append(
+            f"  {name}: {figures['success']:.0%} of {figures['queries']} queries reached "
+            f"collision-free, {shown}, "
+            f"{1000 * outcome.latency[name]['median_s']:.1f} ms per query (median)"
+        )
+    lines.append(printable(f"  tuned field: {out}"))
+    return "\n".join(lines)
+
+
+@app.command("go")
+def go_query(
+    tuned: TunedArg,
+    scenario: Annotated[Path, typer.Option(help="The scenario file of the tuned map.")],
+    start: Annotated[str | None, typer.Option(help="Start as X,Y.")] = None,
+    goal: Annotated[str | None, typer.Option(help="Goal as X,Y.")] = None,
+    pairs: PairsOption = None,
+    out: Annotated[
+        Path | None, typer.Option(help="Write the result JSON here (a JSON list with --pairs).")
+    ] = None,
+    plot: PlotOption = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the result JSON (one line per query).")
+    ] = False,
+):
+    """Answer a query (--start, --goal) or a batch (--pairs) with a tuned field: no
+    optimisation, a result like `navopt solve --out`'s."""
+    with _reported():
+        if pairs is None and (start is None or goal is None):
+            raise UsageProblem("--start and --goal: both needed (or --pairs FILE)")
+        if pairs is not None and (start is not None or goal is not None):
+            raise UsageProblem("--pairs: give either --pairs or --start and --goal, not both")
+        if pairs is not None and plot is not None:
+            raise UsageProblem("--plot: draws one query; not with --pairs")
+        query = None if pairs is not None else (_xy(start, "--start"), _xy(goal, "--goal"))
+        inputs = [("TUNED", tuned), ("--scenario", scenario), ("--pairs", pairs)]
+        _not_inputs(inputs, [("--out", out), ("--plot", plot)])
+        from navopt.scenario import Scenario
+        from navopt.tuning import read_queries, read_tuned
+
+        field = read_tuned(tuned)
+        bound = field.on(Scenario.load(scenario))
+        _output_file(out, "--out")
+        _output_file(plot, "--plot", figure=True)
+        if query is not None:
+            result = bound.go(*query, source="--start/--goal")
+            _write_run(result, bound.scenario.with_query(*query), out, plot, as_json,
+                       summary=lambda: _go_summary(result))  # fmt: skip
+            return
+        results = bound.go_many(read_queries(pairs), str(pairs))
+        if out is not None:
+            from navopt.files import write_json
+
+            with _writing("--out"):
+                write_json(out, results)
+        for result in results:
+            typer.echo(json.dumps(result) if as_json else _go_summary(result))
+
+
+def _go_summary(result: dict[str, Any]) -> str:
+    (sx, sy), (gx, gy) = result["path"][0], result["scenario_spec"]["goal"]
+    same, zero = result.get("length_ratio_same_clearance"), result.get("length_ratio")
+    if same is not None:
+        ratio = f"{same:.3f}× the optimum"
+    elif zero is not None:
+        ratio = f"{zero:.3f}× the optimum at clearance 0"
+    else:
+        ratio = "no ratio"
+    return printable(
+        f"{result['scenario']} · ({sx:g}, {sy:g}) → ({gx:g}, {gy:g}): "
+        f"{_state(result['reached'], result['collision'])}, length "
+        f"{result['metrics']['length']:.2f} ({ratio}), d_min {result['metrics']['d_min']:.3f}, "
+        f"{1000 * result['time_s']:.1f} ms"
+    )
+
+
 @contextmanager
 def _study_progress():
     """A progress bar over runs on stderr when it is a terminal, else one line per run."""

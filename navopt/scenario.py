@@ -370,6 +370,16 @@ class Scenario:
             raise ScenarioError(f"{self.source}: model: unknown model {name!r} (known: {known})")
         return replace(self, model=name)
 
+    def with_query(self, start, goal) -> Scenario:
+        """This map with another start and goal (unchecked: navopt.tuning.queries checks them).
+        The packed edges and their grid depend only on the geometry, so the copy shares them
+        rather than building them again per query; what the model precomputes per goal is not
+        shared."""
+        copy = replace(self, start=tuple(map(float, start)), goal=tuple(map(float, goal)))
+        for name in ("edges", "edge_grid"):
+            copy.__dict__[name] = getattr(self, name)  # cached_property's own slot
+        return copy
+
     @property
     def lower(self) -> np.ndarray:
         return np.array([self.param_bounds[n][0] for n in PARAM_NAMES])

@@ -1,0 +1,303 @@
+"""A tuned field: parameters tuned once for a map (navopt.tuning.problem), kept in a file with
+what they were tuned on and how they did, and applied to any new start and goal on that map.
+
+The file is refused for another map: it holds a fingerprint of the geometry (`fingerprint`),
+and applying it to a scenario with another fingerprint raises TuningError. It holds no timings,
+so the same scenario, queries, algorithm, options and seed give the same file to the bit; the
+latencies of a run are returned beside it (`Tuning.latency`), since they belong to the machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+from pymoo.optimize import minimize
+
+from navopt import limits
+from navopt.algorithms.termination import PAPER_STOP, StopRule
+from navopt.evaluation.judge import judge
+from navopt.evaluation.problem import evaluate
+from navopt.files import write_json
+from navopt.params import FieldParams
+from navopt.registry import load_plugin
+from navopt.scenario import Scenario
+from navopt.solver import Progress, _History
+from navopt.tuning.errors import TuningError
+from navopt.tuning.problem import MapTuningProblem
+from navopt.tuning.queries import FreeSpace
+from navopt.version import __version__
+
+KIND = "navopt-tuned-field"
+# What a tuned field depends on besides its parameters: not the start and goal, which vary.
+GEOMETRY_KEYS = ("bounds", "obstacles", "model", "tolerance", "max_steps", "weights", "escape")
+
+
+def fingerprint(scenario: Scenario) -> str:
+    """SHA-256 of the scenario's canonical geometry JSON (GEOMETRY_KEYS of `Scenario.to_dict`,
+    sorted keys, no spaces): equal for two files of one map whatever their start and goal."""
+    data = {**scenario.to_dict(), "model": scenario.model}
+    canonical = json.dumps(
+        {k: data[k] for k in GEOMETRY_KEYS}, sort_keys=True, separators=(",", ":")
+    )
+    return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
+
+
+@dataclass(frozen=True)
+class TunedField:
+    """Parameters tuned for one map, and the record of their tuning (the file's contents)."""
+
+    params: FieldParams
+    model: str
+    fingerprint: str
+    scenario: str  # the map's name
+    algorithm: str = "?"
+    seed: int | None = None
+    options: dict[str, Any] = field(default_factory=dict)
+    stop: dict[str, Any] = field(default_factory=dict)
+    evaluations: int = 0
+    generations: int = 0
+    stop_reason: str = ""
+    training: list = field(default_factory=list)  # queries as [[sx, sy], [gx, gy]]
+    heldout: list = field(default_factory=list)
+    figures: dict[str, Any] = field(default_factory=dict)  # "training", "heldout": `judged`
+    history: list[dict[str, float]] = field(default_factory=list)
+    version: str = __version__
+    source: str = "<tuned>"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": KIND,
+            "navopt_version": self.version,
+            "scenario": self.scenario,
+            "model": self.model,
+            "fingerprint": self.fingerprint,
+            "params": self.params.to_dict(),
+            "algorithm": self.algorithm,
+            "seed": self.seed,
+            "options": self.options,
+            "stop": self.stop,
+            "evaluations": self.evaluations,
+            "generations": self.generations,
+            "stop_reason": self.stop_reason,
+            "queries": {"training": self.training, "heldout": self.heldout},
+            "figures": self.figures,
+            "history": self.history,
+        }
+
+    def write(self, path: str | FilePath) -> None:
+        """Write the file atomically (navopt.files)."""
+        write_json(path, self.to_dict())
+
+    def on(self, scenario: Scenario) -> TunedMap:
+        """This field bound to `scenario`, ready for queries; raises TuningError if the scenario
+        is another map (another fingerprint)."""
+        if fingerprint(scenario) != self.fingerprint:
+            raise TuningError(
+                f"{self.source}: fingerprint: tuned for another geometry (map {self.scenario!r}, "
+                f"model {self.model!r}), not that of {scenario.source} ({scenario.name!r}, "
+                f"model {scenario.model!r})"
+            )
+        return TunedMap(self, scenario, FreeSpace(scenario, 0.0))
+
+
+@dataclass(frozen=True)
+class TunedMap:
+    """A tuned field on its map: answers queries without optimising."""
+
+    tuned: TunedField
+    scenario: Scenario
+    free: FreeSpace
+
+    def go(self, start, goal, *, source: str = "query") -> dict[str, Any]:
+        """The solve-style result (the keys of `navopt solve --out`) of one query; TuningError
+        if the start or the goal is not in the free space, or the goal cannot be reached."""
+        self.free.check(np.array([[start, goal]], dtype=float), source)
+        return answer(self.scenario, self.tuned, start, goal)
+
+    def go_many(self, queries, source: str) -> list[dict[str, Any]]:
+        """`go` for each of `queries` ((n, 2, 2)), all checked before the first is answered."""
+        queries = np.asarray(queries, dtype=float).reshape(-1, 2, 2)
+        self.free.check(queries, source)
+        return [answer(self.scenario, self.tuned, s, g) for s, g in queries]
+
+
+def go(tuned: TunedField, scenario: Scenario, start, goal) -> dict[str, Any]:
+    """One query answered with a tuned field (see `TunedMap.go`; bind it once with
+    `tuned.on(scenario)` to answer many)."""
+    return tuned.on(scenario).go(start, goal)
+
+
+def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]:
+    """Navigate one query with the tuned parameters. `time_s` is the query's own time:
+    everything from the copy of the map with this start and goal to the measured path, the
+    model's per-goal precomputation (the guided model's guide) included; the comparison with
+    the optimum (`judge`'s shortest paths) is not part of it."""
+    row = tuned.params.to_array()
+    started = time.perf_counter()
+    case = scenario.with_query(start, goal)
+    ev = evaluate(case, row)
+    elapsed = time.perf_counter() - started
+    path = ev.path(0)
+    verdict = judge(case, path.points, metrics=ev.metrics_of(0))
+    return {
+        "navopt_version": __version__,
+        "scenario": scenario.name,
+        "algorithm": tuned.algorithm,
+        "seed": tuned.seed,
+        "options": tuned.options,
+        "params": tuned.params.to_dict(),
+        "fitness": float(ev.fitness[0]),
+        "objectives": ev.objectives_of(0),
+        "metrics": verdict.metrics,
+        "reached": verdict.reached,
+        "collision": verdict.collision,
+        "stuck": path.stuck,
+        "path": path.points.tolist(),
+        "evaluations": 1,
+        "generations": 0,
+        "time_s": elapsed,
+        "stop_reason": "tuned field",
+        "history": [],
+        **verdict.reference,
+        "scenario_spec": case.to_dict(),
+    }
+
+
+def judged(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """The figures of answered queries: the share reached collision-free, and the median and the
+    worst length ratio to the optimum at equal clearance and at clearance 0 over those."""
+    arrived = [r for r in results if r["reached"] and not r["collision"]]
+    out: dict[str, Any] = {"queries": len(results), "success": len(arrived) / len(results)}
+    for key in ("length_ratio_same_clearance", "length_ratio"):
+        ratios = [r[key] for r in arrived if r[key] is not None]
+        out[key] = {
+            "median": float(np.median(ratios)) if ratios else None,
+            "worst": float(np.max(ratios)) if ratios else None,
+        }
+    out["arrived"] = [bool(r["reached"] and not r["collision"]) for r in results]
+    return out
+
+
+def latency(results: list[dict[str, Any]]) -> dict[str, float]:
+    times = [r["time_s"] for r in results]
+    return {"median_s": float(np.median(times)), "worst_s": float(np.max(times))}
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """`tune`'s outcome: the tuned field, and the timings that are not part of its file."""
+
+    field: TunedField
+    time_s: float  # the optimisation
+    latency: dict[str, dict[str, float]]  # "training", "heldout": per-query time_s
+
+
+def tune(
+    scenario: Scenario,
+    queries,
+    algo: str,
+    *,
+    seed: int = 0,
+    options: dict[str, Any] | None = None,
+    stop: StopRule = PAPER_STOP,
+    heldout=None,
+    progress: Callable[[Progress], None] | None = None,
+) -> Tuning:
+    """Tune the field of `scenario`'s map over `queries` ((n, 2, 2)) with the algorithm plugin
+    `algo` (navopt.tuning.problem; a multi-objective plugin gets the multi-objective form), take
+    the final optimum's row of least single objective, and judge it on the training queries and
+    on `heldout` ones. Raises TuningError, ScenarioError or PluginError for bad input."""
+    queries = np.asarray(queries, dtype=float).reshape(-1, 2, 2)
+    heldout = (
+        np.zeros((0, 2, 2)) if heldout is None else np.asarray(heldout, float).reshape(-1, 2, 2)
+    )
+    FreeSpace(scenario, 0.0).check(queries, f"{scenario.source}: training queries")
+    if len(heldout):
+        FreeSpace(scenario, 0.0).check(heldout, f"{scenario.source}: held-out queries")
+    options = dict(options or {})
+    plugin = load_plugin(algo)
+    algorithm = plugin.build(options)
+    problem = MapTuningProblem(scenario, queries, multi_objective=plugin.multi_objective)
+    termination = stop.termination()
+    history = _History(progress)
+    started = time.perf_counter()
+    res = minimize(
+        problem, algorithm, termination, seed=seed, callback=history, copy_algorithm=False
+    )
+    elapsed = time.perf_counter() - started
+    X = np.atleast_2d(res.algorithm.opt.get("X")).astype(float)
+    best = int(np.argmin(problem.aggregate(problem.scores(X))))
+    params = FieldParams.from_array(X[best])
+    draft = TunedField(params=params, model=scenario.model, fingerprint=fingerprint(scenario),
+                       scenario=scenario.name)  # fmt: skip
+    runs = {
+        "training": [answer(scenario, draft, s, g) for s, g in queries],
+        "heldout": [answer(scenario, draft, s, g) for s, g in heldout],
+    }
+    termination = res.algorithm.termination  # minimize ran on a copy
+    tuned = TunedField(
+        params=params,
+        model=scenario.model,
+        fingerprint=draft.fingerprint,
+        scenario=scenario.name,
+        algorithm=algo,
+        seed=seed,
+        options=options,
+        stop=stop.to_dict(),
+        evaluations=int(res.algorithm.evaluator.n_eval),
+        generations=termination.generations,
+        stop_reason=termination.reason,
+        training=queries.tolist(),
+        heldout=heldout.tolist(),
+        figures={name: judged(rows) for name, rows in runs.items() if rows},
+        history=history.rows,
+    )
+    timings = {name: latency(rows) for name, rows in runs.items() if rows}
+    return Tuning(field=tuned, time_s=elapsed, latency=timings)
+
+
+def read_tuned(path: str | FilePath) -> TunedField:
+    """A tuned-field file (`navopt tune --out`); raises TuningError naming the file and field."""
+    source = str(path)
+    data = limits.load_json(source, TuningError)
+    if not isinstance(data, dict):
+        raise TuningError(f"{source}: top level must be a JSON object")
+    if data.get("kind") != KIND:
+        raise TuningError(f"{source}: kind: must be {KIND!r} (a file of `navopt tune --out`)")
+    for key in ("scenario", "model", "fingerprint"):
+        if not isinstance(data.get(key), str):
+            raise TuningError(f"{source}: {key}: missing or not a string")
+    try:
+        params = FieldParams.from_dict(data.get("params"))
+    except (TypeError, ValueError) as exc:
+        raise TuningError(f"{source}: params: {exc}") from None
+    if not all(math.isfinite(v) and v > 0 for v in params.to_dict().values()):
+        raise TuningError(f"{source}: params: every parameter must be a positive finite number")
+    queries = data.get("queries") if isinstance(data.get("queries"), dict) else {}
+    return TunedField(
+        params=params,
+        model=data["model"],
+        fingerprint=data["fingerprint"],
+        scenario=data["scenario"],
+        algorithm=str(data.get("algorithm", "?")),
+        seed=data.get("seed") if isinstance(data.get("seed"), int) else None,
+        options=data.get("options") if isinstance(data.get("options"), dict) else {},
+        stop=data.get("stop") if isinstance(data.get("stop"), dict) else {},
+        evaluations=data.get("evaluations") if isinstance(data.get("evaluations"), int) else 0,
+        generations=data.get("generations") if isinstance(data.get("generations"), int) else 0,
+        stop_reason=str(data.get("stop_reason", "")),
+        training=queries.get("training") or [],
+        heldout=queries.get("heldout") or [],
+        figures=data.get("figures") if isinstance(data.get("figures"), dict) else {},
+        history=data.get("history") if isinstance(data.get("history"), list) else [],
+        version=str(data.get("navopt_version", "?")),
+        source=source,
+    )
