@@ -19,14 +19,16 @@ from navopt.algorithms.termination import StopRule
 from navopt.cli import app
 from navopt.evaluation.problem import evaluate
 from navopt.geometry.optimum import optimal_length, shortest_path
-from navopt.params import FieldParams
+from navopt.params import DEFAULT_PARAMS, FieldParams
 from navopt.scenario import Scenario
 from navopt.tuning import (
     MapTuningProblem,
+    TunedField,
     TuningError,
     draw_queries,
     draw_split,
     fingerprint,
+    go,
     read_queries,
     read_tuned,
     tune,
@@ -218,9 +220,14 @@ def test_navopt_go_gives_the_path_navigate_gives(tuned_file, env2, tmp_path):
     result = json.loads(out.read_text())
     params = FieldParams.from_dict(result["params"])
     assert params == read_tuned(tuned_file).params
-    path = navigate(env2.with_query((30, 2), (3, 20)), params)
+    case = env2.with_query((30, 2), (3, 20))
+    path = navigate(case, params)
     np.testing.assert_array_equal(np.array(result["path"]), path.points)
     assert result["reached"] == path.reached and result["collision"] == path.collision
+    batch = evaluate(case, params.to_array())  # the optimisers' scoring of the same row
+    assert result["fitness"] == pytest.approx(float(batch.fitness[0]), rel=1e-12)
+    assert result["objectives"] == pytest.approx(batch.objectives_of(0), rel=1e-12)
+    assert result["metrics"] == pytest.approx(batch.metrics_of(0), rel=1e-12)
     for key in ("metrics", "length_ratio", "length_ratio_same_clearance", "time_s", "stuck"):
         assert key in result
     assert 0 < result["time_s"] < 60
@@ -272,3 +279,13 @@ def test_a_walled_off_goal_is_refused(tmp_path):
     with pytest.raises(TuningError, match="the goal cannot be reached from the start"):
         tune(walled, [[[1, 1], [9, 9]]], "hgsa", stop=FAST)
     assert all(math.isfinite(v) for v in draw_queries(walled, 4, 0, min_separation=1).ravel())
+
+
+def test_go_scores_a_guided_query_as_the_optimisers_do():
+    maze = Scenario.load(MAZE)
+    field = TunedField(DEFAULT_PARAMS, maze.model, fingerprint(maze), maze.name)
+    result = go(field, maze, maze.start, maze.goal)
+    batch = evaluate(maze, DEFAULT_PARAMS.to_array())
+    np.testing.assert_array_equal(np.array(result["path"]), batch.path(0).points)
+    assert result["fitness"] == pytest.approx(float(batch.fitness[0]), rel=1e-12)
+    assert result["reached"] == bool(batch.paths.reached[0])

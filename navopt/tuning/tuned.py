@@ -24,7 +24,9 @@ from pymoo.optimize import minimize
 from navopt import limits
 from navopt.algorithms.termination import PAPER_STOP, StopRule
 from navopt.evaluation.judge import judge
-from navopt.evaluation.problem import evaluate
+from navopt.evaluation.metrics import measure, weighted_fitness
+from navopt.evaluation.navigator import PathBatch, navigate
+from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.files import write_json
 from navopt.params import FieldParams
 from navopt.registry import load_plugin
@@ -139,14 +141,22 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
     """Navigate one query with the tuned parameters. `time_s` is the query's own time:
     everything from the copy of the map with this start and goal to the measured path, the
     model's per-goal precomputation (the guided model's guide) included; the comparison with
-    the optimum (`judge`'s shortest paths) is not part of it."""
-    row = tuned.params.to_array()
+    the optimum (`judge`'s shortest paths) is not part of it. One row runs on the model's
+    serial kernel (navopt.navigate): on a loaded machine the parallel batch kernel's thread
+    pool made a query 70 times slower (15.7 ms against 0.22 ms on env2)."""
     started = time.perf_counter()
     case = scenario.with_query(start, goal)
-    ev = evaluate(case, row)
+    path = navigate(case, tuned.params)  # the serial kernel: no thread pool for one row
+    metrics = measure(case, path)
+    one = PathBatch(path.points[None], np.array([path.steps]), np.array([path.reached]),
+                    np.array([path.stuck_at]))  # fmt: skip
+    row = tuned.params.to_array()[None]
+    terms = case.field_model.fitness_terms(
+        case, row, one, {name: np.array([value]) for name, value in metrics.items()}
+    )
+    fitness = float(weighted_fitness(terms, case.weights)[0])
     elapsed = time.perf_counter() - started
-    path = ev.path(0)
-    verdict = judge(case, path.points, metrics=ev.metrics_of(0))
+    verdict = judge(case, path.points, metrics=metrics)
     return {
         "navopt_version": __version__,
         "scenario": scenario.name,
@@ -154,8 +164,8 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
         "seed": tuned.seed,
         "options": tuned.options,
         "params": tuned.params.to_dict(),
-        "fitness": float(ev.fitness[0]),
-        "objectives": ev.objectives_of(0),
+        "fitness": fitness,
+        "objectives": dict(zip(OBJECTIVE_NAMES, terms[0, :3].tolist(), strict=True)),
         "metrics": verdict.metrics,
         "reached": verdict.reached,
         "collision": verdict.collision,
