@@ -104,3 +104,15 @@ if __name__ == "__main__":
     cycle = find_cycle(import_graph())
     print("import circle:", " -> ".join(cycle) if cycle else "none")
     sys.exit(1 if cycle else 0)
+
+
+def test_every_subpackage_is_installed():
+    """pyproject lists the packages setuptools installs by name: a subpackage missing there is
+    absent from a plain `pip install .` (the README's first command) though the tests, run from
+    the source tree, pass."""
+    pyproject = (PACKAGE.parent / "pyproject.toml").read_text(encoding="utf-8")
+    listed = set(
+        re.findall(r'"(navopt(?:\.\w+)*)"', pyproject.split("packages = [", 1)[1].split("]")[0])
+    )
+    found = {module_name(p) for p in PACKAGE.rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)
