@@ -60,12 +60,13 @@ class Profile:
         return int(self.evaluations[-1])
 
     def at(self, budgets) -> np.ndarray:
-        """The best so far after each of `budgets` evaluations; NaN where the run did not get
-        that far (it stopped earlier, or its first generation had not ended)."""
+        """The best so far after each of `budgets` evaluations; NaN before the run's first
+        generation ended. A run that stopped earlier (its stop rule, or `default`'s one
+        evaluation) keeps its final best at every larger budget: its answer stands, as in a
+        fixed-budget comparison of anytime algorithms."""
         budgets = np.asarray(budgets, dtype=float)
         at = np.searchsorted(self.evaluations, budgets, side="right") - 1
-        values = np.where(at >= 0, self.best[np.clip(at, 0, None)], np.nan)
-        return np.where(budgets > self.length, np.nan, values)
+        return np.where(at >= 0, self.best[np.clip(at, 0, None)], np.nan)
 
     def hitting_times(self, targets) -> np.ndarray:
         """The evaluations after which the best so far first reached (≤) each target; inf for a
@@ -656,9 +657,10 @@ def anytime_markdown(
         fixed_budget_markdown(cells, budgets),
         "Each cell: the median [first, third quartile] of the best-so-far fitness (eq. 12, "
         "lower is better) after that many evaluations, over the runs that got that far (n of "
-        "N runs); – where none did. A run that stopped earlier (its stop rule) is not counted "
-        "at a larger budget, nor at a budget before its first generation ended. An improvement "
-        "counts at the end of the generation that made it.",
+        "N runs); – where none did. A run that stopped earlier (its stop rule, or `default`'s "
+        "one evaluation) keeps its final best at every larger budget; a run is not counted at "
+        "a budget before its first generation ended. An improvement counts at the end of the "
+        "generation that made it.",
         "",
         "## Across scenarios",
         "",

@@ -109,8 +109,9 @@ def test_a_profile_is_a_step_function_of_evaluations():
     (p,) = [q for q in runtime_profile(ROWS) if (q.scenario, q.algorithm, q.run) == ("a", "sa", 1)]
     assert p.length == 40
     values = p.at([4, 5, 9, 10, 39, 40, 41])
-    # before the first generation's end and past the run's end: nothing; null best: inf
-    assert np.isnan(values[0]) and np.isnan(values[-1])
+    # before the first generation's end: nothing; null best: inf; past the run's end its final
+    # best stands
+    assert np.isnan(values[0]) and values[-1] == 10.001
     assert values[1:3].tolist() == [math.inf, math.inf]
     assert values[3:6].tolist() == [19.0, 19.0, 10.001]
     assert p.hitting_times([100.0, 19.0, 18.0, 10.001, 10.0]).tolist() == [
@@ -154,7 +155,7 @@ def test_ecdf_values_equal_a_direct_count_on_hand_written_rows():
     assert single[("b", "sa")][-1] == pytest.approx(4 / 8)  # -4.99: 3 targets, -3.5: 1
 
 
-def test_fixed_budget_takes_median_and_quartiles_over_the_runs_that_got_that_far():
+def test_fixed_budget_takes_median_and_quartiles_over_the_runs_carrying_final_bests():
     cells = fixed_budget(runtime_profile(ROWS), (10, 35, 40))
     by = {(c["scenario"], c["algorithm"], c["budget"]): c for c in cells}
     assert by[("a", "ga", 10)] | {} == {
@@ -167,11 +168,14 @@ def test_fixed_budget_takes_median_and_quartiles_over_the_runs_that_got_that_far
         "q25": 22.5,
         "q75": 27.5,
     }
-    assert by[("a", "ga", 35)]["reached"] == 1 and by[("a", "ga", 35)]["median"] == 12.0
-    assert by[("b", "ga", 35)]["reached"] == 0 and by[("b", "ga", 35)]["median"] is None
+    # run 1 stopped after 30 evaluations at 11.0: that stands at 35, beside run 0's 12.0
+    assert by[("a", "ga", 35)]["reached"] == 2 and by[("a", "ga", 35)]["median"] == 11.5
+    assert by[("b", "ga", 35)]["reached"] == 2 and by[("b", "ga", 35)]["median"] == -4.95
     assert by[("a", "sa", 40)]["median"] == pytest.approx((10.5 + 10.001) / 2)
     table = fixed_budget_markdown(cells, (10, 35, 40))
-    assert "| b | ga | -3.0000 [-3.5000, -2.5000] 2/2 | – 0/2 | – 0/2 |" in table
+    assert "| b | ga | -3.0000 [-3.5000, -2.5000] 2/2 | -4.9500 [-4.9750, -4.9250] 2/2 |" in table
+    early = fixed_budget(runtime_profile(ROWS), (4,))
+    assert all(c["reached"] == 0 and c["median"] is None for c in early if c["algorithm"] == "sa")
 
 
 def _ranked_rows(medians):
@@ -196,12 +200,17 @@ def test_friedman_ranks_algorithms_across_scenarios():
     # Demšar (2006), Table 5(a): q_0.05 = 2.343 for 3 algorithms; CD = q·sqrt(k(k+1)/(6N))
     assert ranking.critical_difference == pytest.approx(2.343 * math.sqrt(12 / 24), abs=1e-3)
     assert ranking.ranks_text() == "sa 1.00, hgsa 2.25, ga 2.75"
-    # an algorithm no run of which got that far (`default`: one evaluation) is left out
+    # `default` (one evaluation) keeps its one fitness at every budget and is ranked with it
     one_evaluation = _ranked_rows(medians) + [row(s, "default", 0, [(1, 50.0)]) for s in medians]
-    without = friedman(runtime_profile(one_evaluation), 10)
+    with_default = friedman(runtime_profile(one_evaluation), 10)
+    assert with_default.tested and with_default.algorithms == ("ga", "sa", "hgsa", "default")
+    assert with_default.average_ranks["default"] == 4.0
+    # an algorithm whose first generation had not ended by the budget is left out, and named
+    late = _ranked_rows(medians) + [row(s, "slow", 0, [(50, 0.5)]) for s in medians]
+    without = friedman(runtime_profile(late), 10)
     assert without.tested and without.algorithms == ("ga", "sa", "hgsa")
     assert without.average_ranks == ranking.average_ranks
-    assert without.note == "left out at 10 evaluations (no run got that far): default"
+    assert without.note == "left out at 10 evaluations (no run got that far): slow"
 
 
 def test_friedman_says_why_it_does_not_test():
@@ -345,11 +354,13 @@ def test_the_command_writes_the_analysis_and_refuses_bad_input(store, tmp_path):
     runner = CliRunner()
     out = tmp_path / "report"
     done = runner.invoke(
-        app, ["anytime", str(store), "--out", str(out), "--budgets", "100,200,5000"]
+        app, ["anytime", str(store), "--out", str(out), "--budgets", "5,100,200,5000"]
     )
     assert done.exit_code == 0, done.output
     assert "100 evaluations: Friedman p = " in done.output
-    assert "no test at 5,000 evaluations" in done.output
+    # past every run's end the final bests stand; before the first generation ended, nothing
+    assert "5,000 evaluations: Friedman p = " in done.output
+    assert "no test at 5 evaluations" in done.output
     assert sorted(f.name for f in out.iterdir()) == [
         "anytime.csv",
         "cd.png",
@@ -359,7 +370,7 @@ def test_the_command_writes_the_analysis_and_refuses_bad_input(store, tmp_path):
     ]
     markdown = (out / "fixed_budget.md").read_text()
     assert "| env1 | ga | " in markdown and "– 0/2 |" in markdown
-    again = runner.invoke(app, ["anytime", str(store), "--out", str(out), "--budgets", "5000"])
+    again = runner.invoke(app, ["anytime", str(store), "--out", str(out), "--budgets", "5"])
     assert again.exit_code == 0 and "no cd.png" in again.output
     assert not (out / "cd.png").exists()  # not the earlier analysis's
     assert "No budget allowed a Friedman test" in (out / "fixed_budget.md").read_text()
