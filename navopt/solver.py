@@ -240,11 +240,14 @@ def optimise(
     options: dict[str, Any] | None = None,
     stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
+    problem: Callable[[bool], Any] | None = None,
 ) -> Optimisation:
     """Run the algorithm plugin named `algo` on `scenario` until `stop` (the paper's rule by
     default: navopt.algorithms.termination.StopRule) says so.
 
-    The problem is multi-objective if the plugin says so.
+    The problem is multi-objective if the plugin says so. `problem(multi_objective)` makes the
+    pymoo Problem to optimise (default: `NavigationProblem` of `scenario`; the map-level tuning
+    of navopt.tuning passes its own); the run's is `result.algorithm.problem`.
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
     """
@@ -254,13 +257,11 @@ def optimise(
     plugin = load_plugin(algo)
     algorithm = plugin.build(options)
     multi = plugin.multi_objective
-    problem = NavigationProblem(scenario, multi_objective=multi)
-    termination = stop.termination()
+    made = (problem or (lambda m: NavigationProblem(scenario, multi_objective=m)))(multi)
     history = _History(progress)
-
     started = time.perf_counter()
     res = minimize(
-        problem, algorithm, termination, seed=seed, callback=history, copy_algorithm=False
+        made, algorithm, stop.termination(), seed=seed, callback=history, copy_algorithm=False
     )
     elapsed = time.perf_counter() - started
     return Optimisation(

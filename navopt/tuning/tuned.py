@@ -19,7 +19,6 @@ from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
-from pymoo.optimize import minimize
 
 from navopt import limits
 from navopt.algorithms.termination import PAPER_STOP, StopRule
@@ -29,9 +28,8 @@ from navopt.evaluation.navigator import PathBatch, navigate
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.files import write_json
 from navopt.params import FieldParams
-from navopt.registry import load_plugin
 from navopt.scenario import Scenario
-from navopt.solver import Progress, _History
+from navopt.solver import Progress, optimise
 from navopt.tuning.errors import TuningError
 from navopt.tuning.problem import MapTuningProblem
 from navopt.tuning.queries import FreeSpace
@@ -233,17 +231,17 @@ def tune(
     if len(heldout):
         FreeSpace(scenario, 0.0).check(heldout, f"{scenario.source}: held-out queries")
     options = dict(options or {})
-    plugin = load_plugin(algo)
-    algorithm = plugin.build(options)
-    problem = MapTuningProblem(scenario, queries, multi_objective=plugin.multi_objective)
-    termination = stop.termination()
-    history = _History(progress)
-    started = time.perf_counter()
-    res = minimize(
-        problem, algorithm, termination, seed=seed, callback=history, copy_algorithm=False
+    run = optimise(
+        scenario,
+        algo,
+        seed=seed,
+        options=options,
+        stop=stop,
+        progress=progress,
+        problem=lambda multi: MapTuningProblem(scenario, queries, multi_objective=multi),
     )
-    elapsed = time.perf_counter() - started
-    X = np.atleast_2d(res.algorithm.opt.get("X")).astype(float)
+    problem = run.algorithm.problem
+    X = np.atleast_2d(run.algorithm.opt.get("X")).astype(float)
     best = int(np.argmin(problem.aggregate(problem.scores(X))))
     params = FieldParams.from_array(X[best])
     draft = TunedField(params=params, model=scenario.model, fingerprint=fingerprint(scenario),
@@ -252,7 +250,7 @@ def tune(
         "training": [answer(scenario, draft, s, g) for s, g in queries],
         "heldout": [answer(scenario, draft, s, g) for s, g in heldout],
     }
-    termination = res.algorithm.termination  # minimize ran on a copy
+    termination = run.termination
     tuned = TunedField(
         params=params,
         model=scenario.model,
@@ -262,16 +260,16 @@ def tune(
         seed=seed,
         options=options,
         stop=stop.to_dict(),
-        evaluations=int(res.algorithm.evaluator.n_eval),
+        evaluations=run.evaluations,
         generations=termination.generations,
         stop_reason=termination.reason,
         training=queries.tolist(),
         heldout=heldout.tolist(),
         figures={name: judged(rows) for name, rows in runs.items() if rows},
-        history=history.rows,
+        history=run.history,
     )
     timings = {name: latency(rows) for name, rows in runs.items() if rows}
-    return Tuning(field=tuned, time_s=elapsed, latency=timings)
+    return Tuning(field=tuned, time_s=run.time_s, latency=timings)
 
 
 def read_tuned(path: str | FilePath) -> TunedField:
