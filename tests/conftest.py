@@ -44,7 +44,10 @@ if "NUMBA_CACHE_DIR" not in os.environ:  # an explicit choice wins
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()  # for subprocesses too
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]  # read when navopt is imported
 
+from typer.testing import CliRunner  # noqa: E402
+
 from navopt import FieldParams, Scenario  # noqa: E402
+from navopt.cli import app  # noqa: E402
 
 SCENARIO_DIR = REPO / "scenarios"
 SHIPPED_SCENARIOS = sorted(SCENARIO_DIR.glob("*.json"))
@@ -166,3 +169,24 @@ def empty() -> Scenario:
         name="empty",
         max_steps=400,
     )
+
+
+# -- the CLI in process, for tests of its error lines --------------------------------------------
+
+_runner = CliRunner()
+
+
+def invoke(*args):
+    """`navopt ARGS...` through Typer's runner, 200 columns wide (rich wraps at 80)."""
+    return _runner.invoke(app, [str(a) for a in args], env={"COLUMNS": "200"})
+
+
+def one_error_line(res, *needles: str) -> str:
+    """The one error line of a bad-input exit (status 2, no traceback), holding each needle."""
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and "Traceback" not in res.output
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+    return lines[0]

@@ -14,9 +14,9 @@ from types import SimpleNamespace
 
 import pytest
 import typer
-from typer.testing import CliRunner
+from conftest import invoke, one_error_line
 
-from navopt.cli import MAX_RUNS, UsageProblem, _progress, _reported, app
+from navopt.cli import MAX_RUNS, UsageProblem, _progress, _reported
 from navopt.options import MAX_MOVES, MAX_POPULATION
 from navopt.planners import PlannerError
 from navopt.planners.ompl import OMPL_SEEDS, _ompl_seed
@@ -28,22 +28,6 @@ from navopt.study.store import row_from_reply
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV1 = ROOT / "scenarios" / "env1.json"
-
-runner = CliRunner()
-
-
-def invoke(*args):
-    return runner.invoke(app, [str(a) for a in args], env={"COLUMNS": "200"})
-
-
-def one_error_line(res, *needles: str) -> str:
-    assert res.exit_code == 2, res.output
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1, res.stderr
-    assert lines[0].startswith("error: ") and "Traceback" not in res.output
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
-    return lines[0]
 
 
 # -- study stores ----------------------------------------------------------------------------
