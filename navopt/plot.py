@@ -880,7 +880,7 @@ def boxplot_figure(
         ax.set_title(f"{scenario} ({sum(map(len, data))} runs)")
         ax.set_ylabel("fitness (eq. 12, lower is better)")
         ax.grid(True, axis="y", alpha=0.3)
-    fig.suptitle("Fitness of each run per algorithm (box: quartiles, line: median, △: mean)")
+    fig.suptitle("Fitness of each run per algorithm\n(box: quartiles, line: median, △: mean)")
     return fig
 
 
@@ -989,7 +989,7 @@ def overlay_figure(
         )
         ax.set_title(scenario_name)
     fig.suptitle(
-        "Best path of each algorithm and planner (ratio: length over the clearance-0 optimum)"
+        "Best path of each algorithm and planner\n(ratio: length over the clearance-0 optimum)"
     )
     return fig
 

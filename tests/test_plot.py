@@ -501,3 +501,22 @@ def test_a_multi_objective_results_convergence_is_labelled_by_what_it_plots(env2
     single = navopt.solve(env2, "sa", seed=0, stop=StopRule(max_evals=100)).to_dict()
     labels = [ax.get_ylabel() for ax in plot.result_figure(single, env2).axes]
     assert "best fitness so far (eq. 12)" in labels
+
+
+def test_a_study_figures_title_fits_its_figure(env2):
+    """With one scenario the figure is one panel wide: its title must still fit, not be cut at
+    the sides (as the box plot's and the overlay's once were)."""
+    run = {"scenario": "env2", "algorithm": "ga", "kind": "algorithm", "status": "ok", "run": 0,
+           "seed": 0, "fitness": 80.0, "reached": True, "collision": False, "metric_length": 52.0,
+           "result": {"path": [list(env2.start), list(env2.goal)], "metrics": {"d_min": 0.5},
+                      "length_ratio": 1.01}}  # fmt: skip
+    for fig in (
+        plot.boxplot_figure([run], ["env2"], ["ga"]),
+        plot.overlay_figure([run], {"env2": env2}, ["ga"]),
+    ):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        box = fig._suptitle.get_window_extent(canvas.get_renderer())
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox.width)
