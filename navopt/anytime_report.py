@@ -32,6 +32,7 @@ from scipy.stats import friedmanchisquare, rankdata, studentized_range
 from navopt.files import atomic_dir, write_text
 from navopt.params import PARAM_NAMES
 from navopt.plot import save, series_color, shown
+from navopt.report import table_csv
 from navopt.scenario import Scenario
 from navopt.study.store import StudyError, StudyStore
 
@@ -220,12 +221,7 @@ def _floats(values) -> list[float | None]:
 
 
 def fixed_budget_csv(cells: Sequence[Mapping[str, Any]]) -> str:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=FIXED_BUDGET_COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    for cell in cells:
-        writer.writerow({k: "" if cell[k] is None else cell[k] for k in FIXED_BUDGET_COLUMNS})
-    return buf.getvalue()
+    return table_csv(cells, FIXED_BUDGET_COLUMNS)
 
 
 def fixed_budget_markdown(cells: Sequence[Mapping[str, Any]], budgets: Sequence[int]) -> str:

@@ -45,6 +45,11 @@ class PathBatch:
     reached: np.ndarray  # (n,) bool
     stuck_at: np.ndarray  # (n,) int64, -1 where never stuck
 
+    @property
+    def last(self) -> np.ndarray:
+        """(n, 2): where each path ended."""
+        return self.points[np.arange(len(self.steps)), self.steps]
+
     def path(self, k: int, collision: bool) -> Path:
         """Path k as a `Path` (its collision verdict comes from the metrics)."""
         return Path(

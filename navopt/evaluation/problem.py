@@ -57,8 +57,7 @@ def evaluate(scenario: Scenario, X) -> Evaluation:
     paths = navigate_batch(scenario, X)
     metrics = measure_batch(scenario, paths)
     terms = scenario.field_model.fitness_terms(scenario, X, paths, metrics)
-    last = paths.points[np.arange(len(X)), paths.steps]
-    goal_gap = np.hypot(*(last - np.asarray(scenario.goal)).T) - scenario.tolerance
+    goal_gap = np.hypot(*(paths.last - np.asarray(scenario.goal)).T) - scenario.tolerance
     return Evaluation(
         paths=paths,
         metrics=metrics,

@@ -464,8 +464,8 @@ class GuidedModel(FieldModel):
         failures can improve; and f4 credits D1 only as far as the path keeps it, 1 / min(D1,
         max(d_min, D_MIN_FLOOR)), since the guide may carry a path inside D1."""
         terms = super().fitness_terms(scenario, X, paths, metrics)
-        last = paths.points[np.arange(len(X)), paths.steps]
-        terms[:, 0] += np.where(paths.reached, 0.0, scenario.precomputed.remaining(last))
+        remaining = scenario.precomputed.remaining(paths.last)
+        terms[:, 0] += np.where(paths.reached, 0.0, remaining)
         kept = np.maximum(np.asarray(metrics["d_min"], dtype=float), D_MIN_FLOOR)
         terms[:, 3] = 1.0 / np.minimum(X[:, D1], kept)
         return terms
