@@ -368,14 +368,17 @@ class Scenario:
         if name not in models.names():
             known = ", ".join(models.names())
             raise ScenarioError(f"{self.source}: model: unknown model {name!r} (known: {known})")
-        return replace(self, model=name)
+        return self._same_geometry(model=name)
 
     def with_query(self, start, goal) -> Scenario:
-        """This map with another start and goal (unchecked: navopt.tuning.queries checks them).
-        The packed edges and their grid depend only on the geometry, so the copy shares them
-        rather than building them again per query; what the model precomputes per goal is not
-        shared."""
-        copy = replace(self, start=tuple(map(float, start)), goal=tuple(map(float, goal)))
+        """This map with another start and goal (unchecked: navopt.tuning.queries checks them)."""
+        return self._same_geometry(start=tuple(map(float, start)), goal=tuple(map(float, goal)))
+
+    def _same_geometry(self, **changes) -> Scenario:
+        """A copy with `changes` that shares the packed edges and their grid, which depend only on
+        the geometry, rather than building them again; what the model precomputes is not shared
+        (it depends on the model and the goal)."""
+        copy = replace(self, **changes)
         for name in ("edges", "edge_grid"):
             copy.__dict__[name] = getattr(self, name)  # cached_property's own slot
         return copy

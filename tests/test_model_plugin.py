@@ -223,3 +223,10 @@ def test_navopt_field_follows_the_model_a_result_was_solved_with(tmp_path, monke
         done = runner.invoke(app, ["field", maze, *args, "--plot", str(tmp_path / "f.png")])
         assert done.exit_code == 0, done.output
         assert drawn[-1].model == model
+
+
+def test_another_model_shares_the_geometry_it_does_not_change():
+    maze = Scenario.load(SCENARIO_DIR / "maze.json")
+    paper = maze.with_model("paper")
+    assert paper.edges is maze.edges and paper.edge_grid is maze.edge_grid
+    assert paper.precomputed is None and maze.precomputed is not None
