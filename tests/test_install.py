@@ -9,16 +9,28 @@ from pathlib import Path
 
 import navopt
 from navopt.kernel_cache import cache_folder
-from navopt.models import guided, paper
 
 PACKAGE = Path(navopt.__file__).resolve().parent
 
 
-def test_compiled_kernels_are_cached_outside_the_package():
-    for kernel in (paper.field_at, paper.navigate_many, guided.navigate_many):
-        where = Path(kernel._cache._cache_path).resolve()
+def test_compiled_kernels_are_cached_outside_the_package(tmp_path):
+    """In a process of its own, without the NUMBA_CACHE_DIR the test suite sets for itself: the
+    kernels' cache is navopt's user folder, not the package's __pycache__."""
+    code = (
+        "from navopt.models import guided, paper\n"
+        "for k in (paper.field_at, paper.navigate_many, guided.navigate_many):\n"
+        "    print(k._cache._cache_path)"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NAVOPT_CACHE_DIR")}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    paths = [Path(line).resolve() for line in out.stdout.split()]
+    assert len(paths) == 3
+    for where in paths:
         assert PACKAGE not in where.parents
-        assert Path(os.environ["NUMBA_CACHE_DIR"]).resolve() in where.parents
+        assert (tmp_path / "navopt" / "numba").resolve() in where.parents
 
 
 def test_the_cache_folder_follows_navopt_cache_dir_and_skips_what_cannot_be_written(
