@@ -1103,6 +1103,13 @@ def tune_map(
     option: AlgorithmOptions = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the tuned field JSON.")] = False,
     model: ModelOption = None,
+    model_option: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="A field model setting as KEY=VALUE, repeatable (the guided model's cells: "
+            "the guide's grid, 256 for a tuning unless set)."
+        ),
+    ] = None,
 ):
     """Tune one field for every start and goal on SCENARIO's map (training queries drawn from the
     seed, or --pairs), judge it on held-out queries, and write it to --out."""
@@ -1118,6 +1125,7 @@ def tune_map(
         if model is not None:
             spec = spec.with_model(model)
         options = _parse_options(option)
+        spec = spec.with_model_options({**spec.model_options, **_parse_options(model_option)})
         _output_file(out, "--out")
         given = read_queries(pairs) if pairs is not None else None
         train, held = draw_split(spec, queries, heldout, seed, train=given)

@@ -90,6 +90,7 @@ class _ScenarioFile(BaseModel):
     param_bounds: dict[str, tuple[Bounded, Bounded]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
     model: Annotated[str, Strict()] = models.DEFAULT  # a name of navopt.models
+    model_options: dict[str, Any] = Field(default_factory=dict)  # the model's own settings
 
     @field_validator("bounds")
     @classmethod
@@ -190,6 +191,13 @@ def _vertex_count(obstacles: Any) -> int:
     return count
 
 
+def _check_model_options(spec: _ScenarioFile) -> dict[str, Any]:
+    try:
+        return models.get(spec.model).check_options(dict(spec.model_options))
+    except ValueError as exc:
+        raise _Located("model_options", str(exc)) from None
+
+
 def _check_fitness_ceiling(spec: _ScenarioFile) -> None:
     """Refuse weights and parameter bounds under which eq. 12 could overflow: the largest fitness
     any path can get (an unfinished path, eq. 11's 2.5·max_steps steps of the longest step, plus
@@ -279,6 +287,7 @@ class Scenario:
     description: str = ""
     escape: bool = False  # the navigator's local-minimum escape (navopt.evaluation.navigator)
     model: str = models.DEFAULT  # the field the robot follows: a name of navopt.models
+    model_options: dict[str, Any] = field(default_factory=dict)  # FieldModel.check_options
     source: str = "<dict>"
 
     @classmethod
@@ -299,6 +308,7 @@ class Scenario:
         try:
             spec = _ScenarioFile.model_validate(data)
             _check_fitness_ceiling(spec)
+            model_options = _check_model_options(spec)
             obstacles = _check_geometry(spec)
         except ValidationError as exc:
             raise ScenarioError(f"{source}: {describe_validation_error(exc)}") from None
@@ -317,6 +327,7 @@ class Scenario:
             param_bounds={**_default_bounds(spec.tolerance), **spec.param_bounds},
             escape=spec.escape,
             model=spec.model,
+            model_options=model_options,
             source=source,
         )
 
@@ -338,6 +349,8 @@ class Scenario:
         }
         if self.model != models.DEFAULT:
             data["model"] = self.model
+        if self.model_options:
+            data["model_options"] = dict(self.model_options)
         return data
 
     @cached_property
@@ -369,6 +382,15 @@ class Scenario:
             known = ", ".join(models.names())
             raise ScenarioError(f"{self.source}: model: unknown model {name!r} (known: {known})")
         return self._same_geometry(model=name)
+
+    def with_model_options(self, options: dict[str, Any]) -> Scenario:
+        """This scenario with its model's `options` (FieldModel.check_options); raises
+        ScenarioError naming the option if the model refuses them."""
+        try:
+            checked = self.field_model.check_options(dict(options))
+        except ValueError as exc:
+            raise ScenarioError(f"{self.source}: model_options: {exc}") from None
+        return self._same_geometry(model_options=checked)
 
     def with_query(self, start, goal) -> Scenario:
         """This map with another start and goal (unchecked: navopt.tuning.queries checks them)."""

@@ -144,6 +144,16 @@ class FieldModel(ABC):
     name: str
     walls_count: bool = False  # the bounds' walls repel, and count for clearance and d_min
 
+    # Options a map-level tuning sets unless the scenario sets them (navopt.tuning.tuned).
+    query_options: dict[str, Any] = {}
+
+    def check_options(self, options: dict[str, Any]) -> dict[str, Any]:
+        """The model's settings from a scenario's `model_options`, checked (with defaults left
+        out); raises ValueError naming a bad one. This model takes none."""
+        if options:
+            raise ValueError(f"model {self.name!r} takes no options (got {sorted(options)[0]!r})")
+        return {}
+
     def prepare(self, scenario) -> Any:
         """What the model computes once per scenario (held as `scenario.precomputed`); None here."""
         return None

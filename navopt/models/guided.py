@@ -34,7 +34,7 @@ repulsion bends the path but never cancels its progress in T. docs/model.md has 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -63,11 +63,11 @@ from navopt.models.base import (
     edge_integral,
     goal_offset,
     row_by_row,
-    serial,
     stalled,
 )
 
-GUIDE_CELLS = 512  # grid nodes along the longer side of the bounds
+GUIDE_CELLS = 512  # grid nodes along the longer side of the bounds, unless model_options say
+CELLS_RANGE = (32, 512)  # what model_options' "cells" may say
 REFINEMENTS = 2  # times the grid may be halved to join a start the exact free region joins
 MARGIN_LEVELS = 6  # guide margins over the D2 bounds (one fast-marching solve each)
 MARGIN_PER_D2 = 0.25  # a path's guide margin is this share of its D2
@@ -77,11 +77,12 @@ DIRECTIONS = 32  # directions sampled on that circle
 CONE = math.radians(45.0)  # the most the repulsion may turn a step away from the guide
 DEAD_BAND = math.radians(1.0)  # a smaller change of heading is not taken
 BLOCKED = 1e12  # T at grid nodes in obstacles, on walls, or cut off from the goal
+UNKNOWN = BLOCKED / 10  # Guide.near_goal beyond its band: larger than any distance, not blocked
 _ANGLES = 2.0 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS
 _CIRCLE = np.column_stack([np.cos(_ANGLES), np.sin(_ANGLES)])  # the look-ahead's unit offsets
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Guide:
     """The guide of one scenario: T for each level (`times[level]`, BLOCKED where the goal cannot
     be reached; `levels[level]` is the D2 it serves, its margin MARGIN_PER_D2 times that, spaced
@@ -89,18 +90,84 @@ class Guide:
     the plain geodesic distance to the goal (`distance`, for the fitness of unfinished paths and
     the last step's line of sight; where the goal cannot be reached, that of the nearest node
     that can) on nodes origin + (i·hx, j·hy), `[j, i]`. `walls` holds the bounds' four edges in
-    `navopt.geometry.workspace.Edges.segments` form."""
+    `navopt.geometry.workspace.Edges.segments` form.
+
+    Each array is solved on first use: a query navigated with one parameter row needs one level's
+    T (`times_for`) and the distance only near the goal (`near_goal`), not the six solves of a
+    population's guide; what they hold is the same either way."""
 
     origin: tuple[float, float]
     spacing: tuple[float, float]
-    times: np.ndarray
     levels: np.ndarray
-    distance: np.ndarray
     walls: np.ndarray
+    phi: np.ma.MaskedArray  # the goal's front (signed distance to its circle), masked where blocked
+    clearance: np.ndarray  # each node's clearance, which sets the speed of each level
+    radius: float  # the front circle's radius
+    goal: tuple[float, float]
+    near: float  # the distance from the goal within which `near_goal` is solved
+    solved: dict = field(default_factory=dict, repr=False)  # what has been solved, by key
 
     @property
     def margins(self) -> np.ndarray:
         return MARGIN_PER_D2 * self.levels
+
+    def time(self, level: int) -> np.ndarray:
+        """T of one level (equal margins share one solve)."""
+        margin = float(self.margins[level])
+        if ("time", margin) not in self.solved:
+            speed = np.clip((self.clearance / margin) ** 2, SPEED_FLOOR, 1.0)
+            solution = skfmm.travel_time(self.phi, speed, dx=self.spacing[::-1])
+            self.solved["time", margin] = _filled(solution, self.phi)
+        return self.solved["time", margin]
+
+    @property
+    def times(self) -> np.ndarray:
+        """T of every level, stacked."""
+        if "times" not in self.solved:
+            self.solved["times"] = np.stack([self.time(k) for k in range(len(self.levels))])
+        return self.solved["times"]
+
+    def times_for(self, d2) -> tuple[np.ndarray, np.ndarray]:
+        """(times, levels) holding the levels that rows of these D2 values follow, in order: all
+        of them once all are solved, else only those (`margin_level` picks the same level from
+        either, since the levels it would prefer are among them)."""
+        if "times" in self.solved:
+            return self.solved["times"], self.levels
+        used = sorted({margin_level(float(v), self.levels) for v in np.atleast_1d(d2)})
+        if len(used) == len(self.levels):
+            return self.times, self.levels
+        return np.stack([self.time(k) for k in used]), self.levels[used]
+
+    @property
+    def distance(self) -> np.ndarray:
+        if "distance" not in self.solved:
+            solution = skfmm.distance(self.phi, dx=self.spacing[::-1])
+            self.solved["distance"] = _spread(_filled(solution, self.phi) + self.radius)
+        return self.solved["distance"]
+
+    @property
+    def near_goal(self) -> np.ndarray:
+        """`distance` where it is at most `near` from the goal, UNKNOWN beyond; the whole
+        `distance` once that is solved. The last step's line-of-sight test reads nothing
+        farther, so this is solved in a narrow band on a window of nodes around the goal, wide
+        enough that a node it reads takes the value of the same nearest reachable node as in
+        the whole (`_spread`)."""
+        if "distance" in self.solved:
+            return self.solved["distance"]
+        if "near" not in self.solved:
+            reach = 2.0 * self.near + self.radius + 3.0 * max(self.spacing)
+            window = _window(self.phi.shape, self.origin, self.spacing, self.goal, reach)
+            phi = np.ma.MaskedArray(  # skfmm misreads a strided slice: copy it
+                np.ascontiguousarray(self.phi.data[window]),
+                mask=np.ascontiguousarray(np.ma.getmaskarray(self.phi)[window]),
+            )
+            band = skfmm.distance(phi, dx=self.spacing[::-1], narrow=self.near)
+            part = _filled(band, phi) + self.radius
+            part[np.ma.getmaskarray(band) & ~np.ma.getmaskarray(phi)] = UNKNOWN
+            values = np.full(self.phi.shape, UNKNOWN)
+            values[window] = _spread(part) if (part < BLOCKED).any() else UNKNOWN
+            self.solved["near"] = values
+        return self.solved["near"]
 
     def remaining(self, points) -> np.ndarray:
         """Geodesic distance to the goal at each of `points` ((n, 2)), bilinear on the grid; in an
@@ -113,9 +180,42 @@ class Guide:
         return map_coordinates(self.distance, at, order=1, mode="nearest")
 
 
+@dataclass(frozen=True, eq=False)
+class _Map:
+    """What the guide needs of a map whatever the query: its walls and obstacles, and for each
+    grid size the raster of nodes, their clearance and their connected parts (solved once)."""
+
+    bounds: tuple[float, float, float, float]
+    frame: shapely.LinearRing
+    blocked: shapely.Geometry
+    grids: dict = field(default_factory=dict, repr=False)
+
+    def grid(self, cells: int) -> tuple[Raster, np.ndarray, np.ndarray]:
+        if cells not in self.grids:
+            raster = Raster.nodes(self.bounds, cells, self.blocked)
+            self.grids[cells] = (raster, raster.clearance(), label(raster.free)[0])
+        return self.grids[cells]
+
+    def clearance(self, xy) -> float:
+        """The exact distance from `xy` to the walls and obstacles."""
+        point = shapely.Point(xy)
+        return min(
+            shapely.distance(self.frame, point),
+            shapely.distance(self.blocked, point) if not self.blocked.is_empty else math.inf,
+        )
+
+
+@lru_cache(maxsize=4)
+def _map(bounds, obstacles_wkb) -> _Map:
+    blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
+    if obstacles_wkb:
+        shapely.prepare(blocked)
+    return _Map(bounds, shapely.box(*bounds).exterior, blocked)
+
+
 def guide_of(scenario) -> Guide:
     """The scenario's guide, built on first use and cached per geometry (like
-    navopt.geometry.optimum)."""
+    navopt.geometry.optimum); what does not depend on the query is cached per map."""
     return _build(
         tuple(map(float, scenario.bounds)),
         tuple(map(float, scenario.start)),
@@ -123,65 +223,66 @@ def guide_of(scenario) -> Guide:
         float(scenario.tolerance),
         tuple(shapely.to_wkb(scenario.obstacles)),
         tuple(map(float, scenario.param_bounds["d2"])),
+        float(scenario.param_bounds["step"][1]),
+        int(scenario.model_options.get("cells", GUIDE_CELLS)),
     )
 
 
 @lru_cache(maxsize=8)
-def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
+def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds, step, base) -> Guide:
     xmin, ymin, xmax, ymax = bounds
     width, height = xmax - xmin, ymax - ymin
-    room = shapely.box(*bounds)
-    frame = room.exterior
-    blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
-    if obstacles_wkb:
-        shapely.prepare(blocked)
+    room = _map(bounds, obstacles_wkb)
     arrival = min(tolerance / 2, 0.5 * min(width, height))
-    cells = GUIDE_CELLS
+    cells = base
     while True:
-        grid = Raster.nodes(bounds, cells, blocked)
-        gx, gy, hx, hy, free = grid.gx, grid.gy, grid.hx, grid.hy, grid.free
+        grid, clearance, parts = room.grid(cells)
         # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
-        radius = max(arrival, 1.5 * max(hx, hy))
-        if cells == GUIDE_CELLS << REFINEMENTS or _joined(free, gx, gy, start, goal, radius):
+        radius = max(arrival, 1.5 * max(grid.hx, grid.hy))
+        if cells == base << REFINEMENTS or _joined(grid, parts, start, goal, radius):
             break
-        if cells == GUIDE_CELLS and free_part(bounds, blocked, start, goal) is None:
+        if cells == base and free_part(bounds, room.blocked, start, goal) is None:
             break  # no finer grid joins what the exact free region does not
         cells *= 2
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
-    reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
-    clearance = grid.clearance()
-    phi = np.ma.MaskedArray(np.hypot(gx - goal[0], gy - goal[1]) - radius, mask=~free)
+    reach = min(room.clearance(start), room.clearance(goal) + tolerance)
+    phi = np.ma.MaskedArray(
+        np.hypot(grid.gx - goal[0], grid.gy - goal[1]) - radius, mask=~grid.free
+    )
     # A margin above the reach would lengthen the route and could not raise d_min.
     top = min(d2_bounds[1], max(d2_bounds[0], reach / MARGIN_PER_D2))
     levels = np.geomspace(d2_bounds[0], top, MARGIN_LEVELS)
-    solved = {}  # equal levels (a reach below the least margin) share one solve
-    for m in MARGIN_PER_D2 * levels:
-        if m not in solved:
-            speed = np.clip((clearance / m) ** 2, SPEED_FLOOR, 1.0)
-            solved[m] = _filled(skfmm.travel_time(phi, speed, dx=(hy, hx)), phi)
-    times = np.stack([solved[m] for m in MARGIN_PER_D2 * levels])
-    distance = _filled(skfmm.distance(phi, dx=(hy, hx)), phi) + radius
-    walls = pack_edges([room]).segments
-    return Guide((xmin, ymin), (hx, hy), times, levels, _spread(distance), walls)
+    # The last step's test reads the distance within a step and Tol of the goal, a cell around.
+    near = step + tolerance + 4.0 * (grid.hx + grid.hy)
+    walls = pack_edges([shapely.box(*bounds)]).segments
+    return Guide(
+        (xmin, ymin), (grid.hx, grid.hy), levels, walls, phi, clearance, radius, goal, near
+    )
 
 
-def _joined(free, gx, gy, start, goal, front) -> bool:
+def _joined(grid: Raster, parts, start, goal, front) -> bool:
     """Whether the grid joins the start to the goal: a free node the look-ahead can see from the
     start lies in one connected part (4-neighbour, as the marching spreads) with a node of the
     goal's front circle."""
-    parts, _ = label(free)
-    cell = max(gx[0, 1] - gx[0, 0], gy[1, 0] - gy[0, 0])
-    seen = np.hypot(gx - start[0], gy - start[1]) <= (LOOKAHEAD + 1.0) * cell
-    near_goal = np.hypot(gx - goal[0], gy - goal[1]) < front
-    return np.intersect1d(parts[seen & free], parts[near_goal & free]).size > 0
+    cell = max(grid.hx, grid.hy)
+    seen = _around(grid, parts, start, (LOOKAHEAD + 1.0) * cell, inclusive=True)
+    return np.intersect1d(seen, _around(grid, parts, goal, front, inclusive=False)).size > 0
 
 
-def _clearance(xy, frame, blocked) -> float:
-    """The exact distance from `xy` to the walls (`frame`, the bounds' ring) and obstacles."""
-    point = shapely.Point(xy)
-    return min(
-        shapely.distance(frame, point),
-        shapely.distance(blocked, point) if not blocked.is_empty else math.inf,
+def _around(grid: Raster, parts, xy, radius, inclusive) -> np.ndarray:
+    """The parts of the free nodes within `radius` of `xy` (or closer than it, not `inclusive`)."""
+    origin = (grid.gx[0, 0], grid.gy[0, 0])
+    window = _window(grid.free.shape, origin, (grid.hx, grid.hy), xy, radius)
+    gap = np.hypot(grid.gx[window] - xy[0], grid.gy[window] - xy[1])
+    inside = (gap <= radius) if inclusive else (gap < radius)
+    return parts[window][inside & grid.free[window]]
+
+
+def _window(shape, origin, spacing, xy, radius) -> tuple[slice, slice]:
+    """The slices `[j, i]` of a grid's nodes that hold every node within `radius` of `xy`."""
+    return tuple(
+        slice(max(int((c - radius - o) / h) - 1, 0), min(int((c + radius - o) / h) + 2, n))
+        for c, o, h, n in zip(xy[::-1], origin[::-1], spacing[::-1], shape, strict=True)
     )
 
 
@@ -317,21 +418,45 @@ class Inputs(NamedTuple):
     walls: np.ndarray  # Guide.walls
 
 
-def inputs(scenario) -> Inputs:
+def inputs(scenario, X, whole: bool = False) -> Inputs:
+    """The kernels' inputs for the rows of X: the levels of T they follow, and the distance near
+    the goal only, or (`whole`) the whole of both."""
     guide = scenario.precomputed
+    times, levels = (guide.times, guide.levels) if whole else guide.times_for(X[:, D2])
     return Inputs(
         np.asarray(scenario.start, dtype=np.float64),
         np.asarray(scenario.goal, dtype=np.float64),
         float(scenario.tolerance),
         int(scenario.max_steps),
         scenario.edges.segments,
-        guide.times,
-        guide.levels,
-        guide.distance,
+        times,
+        levels,
+        guide.distance if whole else guide.near_goal,
         *guide.origin,
         *guide.spacing,
         guide.walls,
     )
+
+
+@numba.njit(cache=True, error_model="numpy")
+def read_unknown(points, steps, X, s):
+    """Whether each path's last-step test (in `heading`) read a node of `s.distance` that is
+    UNKNOWN (beyond Guide.near_goal's band): only then could the whole distance have changed it."""
+    out = np.zeros(points.shape[0], dtype=np.bool_)
+    ny, nx = s.distance.shape
+    for r in range(points.shape[0]):
+        reach = X[r, STEP] + s.tol
+        for k in range(steps[r]):
+            x, y = points[r, k, 0], points[r, k, 1]
+            if math.hypot(x - s.goal[0], y - s.goal[1]) >= reach:
+                continue
+            i = min(int(min(max((x - s.x0) / s.hx, 0.0), nx - 1.0)), nx - 2)
+            j = min(int(min(max((y - s.y0) / s.hy, 0.0), ny - 1.0)), ny - 2)
+            if max(s.distance[j, i], s.distance[j, i + 1], s.distance[j + 1, i],
+                   s.distance[j + 1, i + 1]) >= UNKNOWN:  # fmt: skip
+                out[r] = True
+                break
+    return out
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -441,22 +566,42 @@ class GuidedModel(FieldModel):
 
     name = "guided"
     walls_count = True  # the walls repel, so they count for clearance too
+    # A map-level tuning's guide: 256 nodes answer a query in a quarter of the time of 512
+    # (docs/model.md has the measurements).
+    query_options = {"cells": 256}
+
+    def check_options(self, options):
+        """`cells`: the guide's grid nodes along the longer side of the bounds, an integer in
+        CELLS_RANGE (GUIDE_CELLS unless set; refined as always where a door needs it). What is
+        set is kept, so a scenario that says 512 keeps it when a tuning would choose less."""
+        unknown = sorted(set(options) - {"cells"})
+        if unknown:
+            raise ValueError(f"unknown option {unknown[0]!r} of model 'guided' (known: cells)")
+        cells = options.get("cells", GUIDE_CELLS)
+        low, high = CELLS_RANGE
+        if isinstance(cells, bool) or not isinstance(cells, int) or not low <= cells <= high:
+            raise ValueError(f"cells: must be an integer from {low} to {high}, got {cells!r}")
+        return {"cells": cells} if "cells" in options else {}
 
     def prepare(self, scenario) -> Guide:
         return guide_of(scenario)
 
     def field(self, scenario, params, points):
-        grid = scenario.edge_grid.arrays
-        return _field_points(points, params.to_array(), inputs(scenario), grid)
+        row = params.to_array()
+        s = inputs(scenario, row[None], whole=True)
+        return _field_points(points, row, s, scenario.edge_grid.arrays)
 
     def navigate_batch(self, scenario, X, escape):  # no local minima: escape does not apply
-        s, grid = inputs(scenario), scenario.edge_grid.arrays
-        if len(X) < PARALLEL_ROWS:
-            return row_by_row(navigate_into, scenario, X, s, grid)
-        return navigate_many(X, s, grid)
+        s = inputs(scenario, X)
+        paths = _navigate(scenario, X, s)
+        whole = scenario.precomputed.solved.get("distance")
+        if s.distance is not whole and read_unknown(paths[0], paths[1], X, s).any():
+            paths = _navigate(scenario, X, inputs(scenario, X, whole=True))  # as if it were whole
+        return paths
 
     def navigate_one(self, scenario, row, escape):
-        return serial(navigate_into, scenario, row, inputs(scenario), scenario.edge_grid.arrays)
+        points, steps, reached, stuck_at = self.navigate_batch(scenario, row[None], escape)
+        return points[0, : steps[0] + 1].copy(), int(steps[0]), bool(reached[0]), int(stuck_at[0])
 
     def fitness_terms(self, scenario, X, paths, metrics):
         """The paper's terms with two departures: an unfinished path's f1 grows by the geodesic
@@ -464,11 +609,19 @@ class GuidedModel(FieldModel):
         failures can improve; and f4 credits D1 only as far as the path keeps it, 1 / min(D1,
         max(d_min, D_MIN_FLOOR)), since the guide may carry a path inside D1."""
         terms = super().fitness_terms(scenario, X, paths, metrics)
-        remaining = scenario.precomputed.remaining(paths.last)
-        terms[:, 0] += np.where(paths.reached, 0.0, remaining)
+        short = ~paths.reached  # the whole distance is solved only for a path that needs it
+        if short.any():
+            terms[short, 0] += scenario.precomputed.remaining(paths.last[short])
         kept = np.maximum(np.asarray(metrics["d_min"], dtype=float), D_MIN_FLOOR)
         terms[:, 3] = 1.0 / np.minimum(X[:, D1], kept)
         return terms
+
+
+def _navigate(scenario, X, s):
+    grid = scenario.edge_grid.arrays
+    if len(X) < PARALLEL_ROWS:
+        return row_by_row(navigate_into, scenario, X, s, grid)
+    return navigate_many(X, s, grid)
 
 
 MODEL = GuidedModel()

@@ -58,6 +58,7 @@ class TunedField:
     model: str
     fingerprint: str
     scenario: str  # the map's name
+    model_options: dict[str, Any] = field(default_factory=dict)  # the model's, for queries
     algorithm: str = "?"
     seed: int | None = None
     options: dict[str, Any] = field(default_factory=dict)
@@ -78,6 +79,7 @@ class TunedField:
             "navopt_version": self.version,
             "scenario": self.scenario,
             "model": self.model,
+            "model_options": self.model_options,
             "fingerprint": self.fingerprint,
             "params": self.params.to_dict(),
             "algorithm": self.algorithm,
@@ -97,14 +99,15 @@ class TunedField:
         write_json(path, self.to_dict())
 
     def on(self, scenario: Scenario) -> TunedMap:
-        """This field bound to `scenario`, ready for queries; raises TuningError if the scenario
-        is another map (another fingerprint)."""
+        """This field bound to `scenario` with its model options, ready for queries; raises
+        TuningError if the scenario is another map (another fingerprint)."""
         if fingerprint(scenario) != self.fingerprint:
             raise TuningError(
                 f"{self.source}: fingerprint: tuned for another geometry (map {self.scenario!r}, "
                 f"model {self.model!r}), not that of {scenario.source} ({scenario.name!r}, "
                 f"model {scenario.model!r})"
             )
+        scenario = scenario.with_model_options(self.model_options)
         return TunedMap(self, scenario, FreeSpace(scenario, 0.0))
 
 
@@ -218,11 +221,16 @@ def tune(
     stop: StopRule = PAPER_STOP,
     heldout=None,
     progress: Callable[[Progress], None] | None = None,
+    model_options: dict[str, Any] | None = None,
 ) -> Tuning:
     """Tune the field of `scenario`'s map over `queries` ((n, 2, 2)) with the algorithm plugin
     `algo` (navopt.tuning.problem; a multi-objective plugin gets the multi-objective form), take
     the final optimum's row of least single objective, and judge it on the training queries and
-    on `heldout` ones. Raises TuningError, ScenarioError or PluginError for bad input."""
+    on `heldout` ones. The model's options are its `query_options` unless the scenario or
+    `model_options` set them (the guided model's coarser guide, for fast queries). Raises
+    TuningError, ScenarioError or PluginError for bad input."""
+    own = {**scenario.field_model.query_options, **scenario.model_options, **(model_options or {})}
+    scenario = scenario.with_model_options(own)
     queries = np.asarray(queries, dtype=float).reshape(-1, 2, 2)
     heldout = (
         np.zeros((0, 2, 2)) if heldout is None else np.asarray(heldout, float).reshape(-1, 2, 2)
@@ -245,7 +253,7 @@ def tune(
     best = int(np.argmin(problem.aggregate(problem.scores(X))))
     params = FieldParams.from_array(X[best])
     draft = TunedField(params=params, model=scenario.model, fingerprint=fingerprint(scenario),
-                       scenario=scenario.name)  # fmt: skip
+                       scenario=scenario.name, model_options=scenario.model_options)  # fmt: skip
     runs = {
         "training": [answer(scenario, draft, s, g) for s, g in queries],
         "heldout": [answer(scenario, draft, s, g) for s, g in heldout],
@@ -256,6 +264,7 @@ def tune(
         model=scenario.model,
         fingerprint=draft.fingerprint,
         scenario=scenario.name,
+        model_options=scenario.model_options,
         algorithm=algo,
         seed=seed,
         options=options,
@@ -290,11 +299,15 @@ def read_tuned(path: str | FilePath) -> TunedField:
     if not all(math.isfinite(v) and v > 0 for v in params.to_dict().values()):
         raise TuningError(f"{source}: params: every parameter must be a positive finite number")
     queries = data.get("queries") if isinstance(data.get("queries"), dict) else {}
+    model_options = data.get("model_options", {})
+    if not isinstance(model_options, dict):
+        raise TuningError(f"{source}: model_options: must be a JSON object")
     return TunedField(
         params=params,
         model=data["model"],
         fingerprint=data["fingerprint"],
         scenario=data["scenario"],
+        model_options=model_options,
         algorithm=str(data.get("algorithm", "?")),
         seed=data.get("seed") if isinstance(data.get("seed"), int) else None,
         options=data.get("options") if isinstance(data.get("options"), dict) else {},

@@ -1,0 +1,149 @@
+"""The guided model's query path: a guide solved lazily (one level of T for one parameter row,
+the distance only near the goal) navigates exactly as the whole guide does, and the model's
+grid size (`model_options`) is checked, kept and carried by a tuned field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import SCENARIO_DIR
+
+from navopt import FieldParams, Scenario
+from navopt.evaluation.navigator import navigate, navigate_batch
+from navopt.models import guided
+from navopt.models.guided import UNKNOWN, guide_of
+from navopt.params import DEFAULT_PARAMS
+from navopt.scenario import ScenarioError
+from navopt.tuning import TunedField, fingerprint, read_tuned
+from navopt.tuning.queries import draw_queries
+
+
+def _maze(cells: int | None = None) -> Scenario:
+    maze = Scenario.load(SCENARIO_DIR / "maze.json")
+    return maze if cells is None else maze.with_model_options({"cells": cells})
+
+
+def _rows(scenario: Scenario, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return scenario.lower + rng.random((n, 7)) * (scenario.upper - scenario.lower)
+
+
+def _fresh(scenario: Scenario, start, goal) -> Scenario:
+    """A query whose guide has not been built in this process (the cache is per geometry)."""
+    guided._build.cache_clear()
+    return scenario.with_query(start, goal)
+
+
+def _solve_whole(guide) -> None:
+    """Solve every level of T and the whole distance, as a population's evaluation does."""
+    assert guide.times.shape == (len(guide.levels), *guide.distance.shape)
+    assert "distance" in guide.solved
+
+
+@pytest.mark.parametrize("cells", [64, 128])
+def test_a_lazy_guide_navigates_as_the_whole_guide_does(cells):
+    maze = _maze(cells)
+    for k, (start, goal) in enumerate(draw_queries(maze, 3, seed=cells)):
+        case = _fresh(maze, start, goal)
+        rows = _rows(case, 3, k)
+        lazy = [navigate(case, FieldParams.from_array(row)) for row in rows]
+        guide = case.precomputed
+        assert "distance" not in guide.solved and "times" not in guide.solved  # it stayed lazy
+        _solve_whole(guide)
+        for row, path in zip(rows, lazy, strict=True):
+            again = navigate(case, FieldParams.from_array(row))
+            assert np.array_equal(path.points, again.points) and path.reached == again.reached
+
+
+def test_a_population_on_a_lazy_guide_equals_it_on_the_whole_guide():
+    maze = _maze(128)
+    case = _fresh(maze, (3.0, 3.0), (36.0, 36.0))
+    X = _rows(case, 12, 7)  # a parallel batch (more than PARALLEL_ROWS rows)
+    lazy = navigate_batch(case, X)
+    _solve_whole(case.precomputed)
+    whole = navigate_batch(case, X)
+    assert np.array_equal(lazy.steps, whole.steps) and np.array_equal(lazy.reached, whole.reached)
+    for k, steps in enumerate(whole.steps):
+        assert np.array_equal(lazy.points[k, : steps + 1], whole.points[k, : steps + 1])
+
+
+def test_the_distance_near_the_goal_is_the_whole_distance_within_its_band():
+    maze = _maze(256)
+    for start, goal in draw_queries(maze, 6, seed=3):
+        guide = guide_of(_fresh(maze, start, goal))
+        near = guide.near_goal.copy()
+        whole = guide.distance
+        known = near < UNKNOWN
+        assert known.sum() > 20
+        assert np.array_equal(near[known], whole[known])
+        gx, gy = np.meshgrid(
+            guide.origin[0] + guide.spacing[0] * np.arange(whole.shape[1]),
+            guide.origin[1] + guide.spacing[1] * np.arange(whole.shape[0]),
+        )
+        # every node within the band's reach of the goal is known (or blocked, spread as whole)
+        inside = np.hypot(gx - guide.goal[0], gy - guide.goal[1]) < guide.near / 2
+        assert known[inside].all()
+
+
+def test_a_path_that_reads_beyond_the_band_is_navigated_again_on_the_whole_distance(
+    monkeypatch,
+):
+    maze = _maze(128)
+    case = _fresh(maze, (3.0, 3.0), (36.0, 36.0))
+    X = np.clip(DEFAULT_PARAMS.to_array(), case.lower, case.upper)[None]
+    guide = case.precomputed
+    band = guided.inputs(case, X)
+    paths = guided._navigate(case, X, band)
+    assert paths[2].all() and not guided.read_unknown(paths[0], paths[1], X, band).any()
+    blank = np.full_like(guide.near_goal, UNKNOWN)  # a band that knows nothing
+    monkeypatch.setattr(type(guide), "near_goal", property(lambda self: blank))
+    blind = guided.inputs(case, X)
+    # a path that reaches the goal tests its line of sight a step before: it reads the band
+    assert guided.read_unknown(*guided._navigate(case, X, blind)[:2], X, blind).all()
+    rerun = navigate(case, FieldParams.from_array(X[0]))
+    monkeypatch.undo()
+    _solve_whole(guide)
+    whole = navigate(case, FieldParams.from_array(X[0]))
+    assert whole.reached and np.array_equal(rerun.points, whole.points)
+
+
+def test_the_grid_size_is_a_checked_model_option():
+    maze = _maze()
+    assert guide_of(maze).times.shape[1:] == (512, 512)
+    assert guide_of(_maze(128)).times.shape[1:] == (128, 128)
+    data = {**maze.to_dict(), "model_options": {"cells": 128}}
+    assert Scenario.from_dict(data).to_dict()["model_options"] == {"cells": 128}
+    explicit = _maze(512)  # kept when said, though it is the default
+    assert explicit.model_options == {"cells": 512}
+    row = FieldParams.from_array(np.clip(DEFAULT_PARAMS.to_array(), maze.lower, maze.upper))
+    assert np.array_equal(navigate(explicit, row).points, navigate(maze, row).points)
+    for options, message in (
+        ({"cells": 10}, "cells: must be an integer from 32 to 512"),
+        ({"cells": 100.5}, "cells: must be an integer"),
+        ({"cells": True}, "cells: must be an integer"),
+        ({"grid": 3}, "unknown option 'grid'"),
+    ):
+        with pytest.raises(ScenarioError, match=rf"^m\.json: model_options: .*{message}"):
+            Scenario.from_dict({**maze.to_dict(), "model_options": options}, source="m.json")
+    paper = Scenario.load(SCENARIO_DIR / "env2.json")
+    with pytest.raises(ScenarioError, match=r"model_options: model 'paper' takes no options"):
+        paper.with_model_options({"cells": 128})
+
+
+def test_a_tuned_field_carries_its_model_options_to_its_queries(tmp_path):
+    maze = _maze()
+    tuned = TunedField(
+        params=FieldParams.from_array(np.clip(DEFAULT_PARAMS.to_array(), maze.lower, maze.upper)),
+        model=maze.model,
+        fingerprint=fingerprint(maze),
+        scenario=maze.name,
+        model_options={"cells": 128},
+    )
+    assert fingerprint(_maze(128)) == tuned.fingerprint  # the options are not the map's
+    bound = tuned.on(maze)
+    assert bound.scenario.model_options == {"cells": 128}
+    result = bound.go((3.0, 3.0), (36.0, 36.0))
+    expected = navigate(_maze(128).with_query((3.0, 3.0), (36.0, 36.0)), tuned.params)
+    assert np.array_equal(np.array(result["path"]), expected.points)
+    tuned.write(tmp_path / "t.json")
+    assert read_tuned(tmp_path / "t.json").model_options == {"cells": 128}
