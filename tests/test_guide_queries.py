@@ -10,6 +10,7 @@ from conftest import SCENARIO_DIR
 
 from navopt import FieldParams, Scenario
 from navopt.evaluation.navigator import navigate, navigate_batch
+from navopt.evaluation.problem import evaluate, evaluate_queries
 from navopt.models import guided
 from navopt.models.guided import UNKNOWN, guide_of
 from navopt.params import DEFAULT_PARAMS
@@ -147,3 +148,35 @@ def test_a_tuned_field_carries_its_model_options_to_its_queries(tmp_path):
     assert np.array_equal(np.array(result["path"]), expected.points)
     tuned.write(tmp_path / "t.json")
     assert read_tuned(tmp_path / "t.json").model_options == {"cells": 128}
+
+
+@pytest.mark.parametrize("name", ["env2", "maze"])
+@pytest.mark.parametrize("rows", [1, 9])
+def test_queries_times_rows_in_one_batch_equal_a_batch_per_query(name, rows):
+    scenario = Scenario.load(SCENARIO_DIR / f"{name}.json")
+    if scenario.model == "guided":
+        scenario = scenario.with_model_options({"cells": 64})
+    cases = [scenario.with_query(s, g) for s, g in draw_queries(scenario, 5, seed=11)]
+    X = _rows(scenario, rows, 5)
+    together = evaluate_queries(cases, X)
+    for case, ev in zip(cases, together, strict=True):
+        alone = evaluate(case, X)
+        assert np.array_equal(ev.fitness, alone.fitness)
+        assert np.array_equal(ev.paths.steps, alone.paths.steps)
+        for k, steps in enumerate(alone.paths.steps):
+            assert np.array_equal(
+                ev.paths.points[k, : steps + 1], alone.paths.points[k, : steps + 1]
+            )
+
+
+def test_a_batch_of_queries_is_split_to_bound_the_memory_of_its_paths(monkeypatch):
+    from navopt.models import base
+
+    env2 = Scenario.load(SCENARIO_DIR / "env2.json")
+    cases = [env2.with_query(s, g) for s, g in draw_queries(env2, 7, seed=2)]
+    X = _rows(env2, 4, 1)
+    per_query = len(X) * (env2.max_steps + 1) * 16
+    monkeypatch.setattr(base, "QUERY_BATCH_BYTES", 3 * per_query)
+    assert [len(cases[c]) for c in base.query_chunks(cases, X)] == [3, 3, 1]
+    split = evaluate_queries(cases, X)
+    assert [ev.fitness.tolist() for ev in split] == [evaluate(c, X).fitness.tolist() for c in cases]

@@ -77,6 +77,19 @@ def navigate_batch(scenario, X, *, escape: bool | None = None) -> PathBatch:
     return PathBatch(points=points, steps=steps, reached=reached, stuck_at=stuck_at)
 
 
+def navigate_queries(cases, X) -> list[PathBatch]:
+    """`navigate_batch` of X on each of `cases`, copies of one map with other starts and goals
+    (navopt.tuning), as the model runs them: in one compiled batch of queries × rows where it
+    can."""
+    X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, dtype=np.float64)))
+    if X.ndim != 2 or X.shape[1] != 7:
+        raise ValueError(f"X must have shape (n, 7), got {X.shape}")
+    if not cases:
+        return []
+    runs = cases[0].field_model.navigate_queries(list(cases), X, _escape(cases[0], None))
+    return [PathBatch(*run) for run in runs]
+
+
 def navigate(scenario, params: FieldParams, *, escape: bool | None = None) -> Path:
     """Navigate one parameter set (the same kernel as `navigate_batch`, without a thread pool)."""
     points, steps, reached, stuck_at = scenario.field_model.navigate_one(

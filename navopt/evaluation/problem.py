@@ -16,7 +16,7 @@ import numpy as np
 from pymoo.core.problem import Problem
 
 from navopt.evaluation.metrics import METRIC_NAMES, measure_batch, metrics_row, weighted_fitness
-from navopt.evaluation.navigator import Path, PathBatch, navigate_batch
+from navopt.evaluation.navigator import Path, PathBatch, navigate_batch, navigate_queries
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
 
@@ -54,7 +54,18 @@ class Evaluation:
 def evaluate(scenario: Scenario, X) -> Evaluation:
     """Navigate, measure and score every row of X."""
     X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-    paths = navigate_batch(scenario, X)
+    return _scored(scenario, X, navigate_batch(scenario, X))
+
+
+def evaluate_queries(cases, X) -> list[Evaluation]:
+    """`evaluate` of X on each of `cases` (copies of one map with other starts and goals), their
+    navigation in one compiled batch of queries × rows where the model has one."""
+    X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+    runs = navigate_queries(cases, X)
+    return [_scored(case, X, paths) for case, paths in zip(cases, runs, strict=True)]
+
+
+def _scored(scenario: Scenario, X, paths: PathBatch) -> Evaluation:
     metrics = measure_batch(scenario, paths)
     terms = scenario.field_model.fitness_terms(scenario, X, paths, metrics)
     goal_gap = np.hypot(*(paths.last - np.asarray(scenario.goal)).T) - scenario.tolerance

@@ -33,6 +33,7 @@ D_MIN_FLOOR = 0.01  # f3 = 1/max(d_min, D_MIN_FLOOR): finite (at most 100) on a 
 # gains there, and far more when another process holds a core (one row: 0.23 ms on one thread,
 # 16 ms on two beside a busy process; benchmarks/README.md).
 PARALLEL_ROWS = 8
+QUERY_BATCH_BYTES = 256 * 2**20  # the most path points one batch of queries × rows holds
 
 # error_model="numpy": a float division by zero would give inf/nan instead of raising, which
 # spares a test and a branch per division (~14% of a navigation). None can happen in range: there
@@ -128,6 +129,19 @@ def row_by_row(kernel, scenario, X, *inputs) -> tuple:
     return points, steps, reached, stuck_at
 
 
+def query_chunks(cases, X) -> list[slice]:
+    """Slices of `cases` whose paths (rows of X × max_steps + 1 points each) fit in
+    QUERY_BATCH_BYTES, for a compiled batch of queries × rows."""
+    per_query = len(X) * (cases[0].max_steps + 1) * 16 if cases else 1
+    size = max(1, QUERY_BATCH_BYTES // per_query)
+    return [slice(k, k + size) for k in range(0, len(cases), size)]
+
+
+def split_queries(points, steps, reached, stuck_at) -> list[tuple]:
+    """A compiled batch's (queries, rows, ...) arrays as one `navigate_batch` tuple per query."""
+    return [(points[q], steps[q], reached[q], stuck_at[q]) for q in range(len(steps))]
+
+
 def serial(kernel, scenario, row, *inputs) -> tuple:
     """One row through a model's serial kernel `kernel(out, row, *inputs) -> (steps, reached,
     stuck_at)`, as `FieldModel.navigate_one` returns it."""
@@ -174,6 +188,12 @@ class FieldModel(ABC):
         a batch of one; a model with a serial kernel spares the thread pool."""
         points, steps, reached, stuck_at = self.navigate_batch(scenario, row[None, :], escape)
         return points[0, : steps[0] + 1], int(steps[0]), bool(reached[0]), int(stuck_at[0])
+
+    def navigate_queries(self, cases, X: np.ndarray, escape: bool) -> list[tuple]:
+        """`navigate_batch` of X on each of `cases` (copies of one map with other starts and
+        goals: navopt.tuning), in order. By default a batch per case; a model with a compiled
+        kernel runs them in batches of queries × rows (`query_chunks`)."""
+        return [self.navigate_batch(case, X, escape) for case in cases]
 
     def fitness_terms(self, scenario, X: np.ndarray, paths, metrics: dict) -> np.ndarray:
         """f1..f4 of eq. 12 for the paths of the rows of X ((n, 4)): the paper's, by default.

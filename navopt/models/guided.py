@@ -62,7 +62,9 @@ from navopt.models.base import (
     FieldModel,
     edge_integral,
     goal_offset,
+    query_chunks,
     row_by_row,
+    split_queries,
     stalled,
 )
 
@@ -530,6 +532,22 @@ def navigate_many(X, s, grid):
     return points, steps, reached, stuck_at
 
 
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def navigate_queries_many(X, cases, grid):
+    """navigate_many of X for each query's inputs in `cases` (a typed list of `Inputs` of one
+    map, whose edge grid is `grid`), queries × rows in one parallel loop."""
+    m, n = len(cases), X.shape[0]
+    points = np.empty((m, n, cases[0].max_steps + 1, 2))
+    steps = np.empty((m, n), dtype=np.int64)
+    reached = np.empty((m, n), dtype=np.bool_)
+    stuck_at = np.empty((m, n), dtype=np.int64)
+    for k in numba.prange(m * n):
+        q, r = k // n, k % n
+        done = navigate_into(points[q, r], X[r], cases[q], grid)
+        steps[q, r], reached[q, r], stuck_at[q, r] = done
+    return points, steps, reached, stuck_at
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _field_points(points, p, s, grid):
     """The field at each point: the unit step direction `heading` (without the dead band, which
@@ -593,11 +611,18 @@ class GuidedModel(FieldModel):
 
     def navigate_batch(self, scenario, X, escape):  # no local minima: escape does not apply
         s = inputs(scenario, X)
-        paths = _navigate(scenario, X, s)
-        whole = scenario.precomputed.solved.get("distance")
-        if s.distance is not whole and read_unknown(paths[0], paths[1], X, s).any():
-            paths = _navigate(scenario, X, inputs(scenario, X, whole=True))  # as if it were whole
-        return paths
+        return _checked(scenario, X, s, _navigate(scenario, X, s))
+
+    def navigate_queries(self, cases, X, escape):
+        if len(cases) * len(X) < PARALLEL_ROWS:
+            return super().navigate_queries(cases, X, escape)
+        out = []
+        for chunk in query_chunks(cases, X):
+            some = cases[chunk]
+            lazy = numba.typed.List([inputs(case, X) for case in some])
+            batch = split_queries(*navigate_queries_many(X, lazy, some[0].edge_grid.arrays))
+            out += map(_checked, some, [X] * len(some), lazy, batch)
+        return out
 
     def navigate_one(self, scenario, row, escape):
         points, steps, reached, stuck_at = self.navigate_batch(scenario, row[None], escape)
@@ -615,6 +640,15 @@ class GuidedModel(FieldModel):
         kept = np.maximum(np.asarray(metrics["d_min"], dtype=float), D_MIN_FLOOR)
         terms[:, 3] = 1.0 / np.minimum(X[:, D1], kept)
         return terms
+
+
+def _checked(scenario, X, s, paths):
+    """`paths` navigated on inputs `s`, or, if a last-step test read beyond the band of
+    Guide.near_goal, the paths navigated again on the whole distance."""
+    whole = scenario.precomputed.solved.get("distance")
+    if s.distance is not whole and read_unknown(paths[0], paths[1], X, s).any():
+        return _navigate(scenario, X, inputs(scenario, X, whole=True))
+    return paths
 
 
 def _navigate(scenario, X, s):

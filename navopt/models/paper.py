@@ -42,8 +42,10 @@ from navopt.models.base import (
     attraction,
     edge_integral,
     goal_offset,
+    query_chunks,
     row_by_row,
     serial,
+    split_queries,
     stalled,
 )
 
@@ -188,6 +190,22 @@ def navigate_many(X, s):
     return points, steps, reached, stuck_at
 
 
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def navigate_queries_many(X, starts, goals, s):
+    """navigate_many of X for each query (starts[q], goals[q]) on the map of `s`, queries × rows
+    in one parallel loop."""
+    m, n = starts.shape[0], X.shape[0]
+    points = np.empty((m, n, s.max_steps + 1, 2))
+    steps = np.empty((m, n), dtype=np.int64)
+    reached = np.empty((m, n), dtype=np.bool_)
+    stuck_at = np.empty((m, n), dtype=np.int64)
+    for k in numba.prange(m * n):
+        q, r = k // n, k % n
+        at = Inputs(starts[q], goals[q], s.tol, s.max_steps, s.seg, s.offsets, s.boxes, s.escape)
+        steps[q, r], reached[q, r], stuck_at[q, r] = navigate_into(points[q, r], X[r], at)
+    return points, steps, reached, stuck_at
+
+
 class PaperModel(FieldModel):
     """Eqs. 1-8 and the navigator of section 3.1, with the optional escape."""
 
@@ -216,6 +234,17 @@ class PaperModel(FieldModel):
 
     def navigate_one(self, scenario, row, escape):
         return serial(navigate_into, scenario, row, inputs(scenario, escape))
+
+    def navigate_queries(self, cases, X, escape):
+        if len(cases) * len(X) < PARALLEL_ROWS:
+            return super().navigate_queries(cases, X, escape)
+        s = inputs(cases[0], escape)  # the map's; each query brings its start and goal
+        out = []
+        for chunk in query_chunks(cases, X):
+            starts = np.array([case.start for case in cases[chunk]], dtype=np.float64)
+            goals = np.array([case.goal for case in cases[chunk]], dtype=np.float64)
+            out += split_queries(*navigate_queries_many(X, starts, goals, s))
+        return out
 
 
 MODEL = PaperModel()

@@ -2,10 +2,11 @@
 a set of queries on one map, so any registered algorithm tunes a field for the whole map.
 
 Per query q (a copy of the scenario with q's start and goal, sharing its edges and edge grid),
-the row is navigated and scored by navopt.evaluation.problem.evaluate, one compiled batch over
-the rows per query. Let L_q be q's optimum length at clearance 0 (computed once per query), F_q
-the row's fitness there (eq. 12), s the share of queries it reaches collision-free, N the number
-of queries.
+the row is navigated and scored by navopt.evaluation.problem.evaluate_queries: the navigation of
+every query and row in one compiled batch (queries × rows, in chunks that bound the memory of the
+paths), then each query's metrics. Let L_q be q's optimum length at clearance 0 (computed once
+per query), F_q the row's fitness there (eq. 12), s the share of queries it reaches
+collision-free, N the number of queries.
 
 - Single-objective (default): F = (1 − s)·P + mean_q(F_q / L_q). Dividing by L_q makes a long
   and a short query weigh alike (a perfect path scores about 1 + the other terms over L_q).
@@ -32,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymoo.core.problem import Problem
 
-from navopt.evaluation.problem import evaluate
+from navopt.evaluation.problem import evaluate_queries
 from navopt.geometry.optimum import optimal_length
 from navopt.models.base import D_MIN_FLOOR
 from navopt.params import PARAM_NAMES
@@ -83,7 +84,7 @@ class MapTuningProblem(Problem):
     def scores(self, X) -> QueryScores:
         """Every row of X navigated and scored on every query."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        runs = [evaluate(case, X) for case in self.cases]
+        runs = evaluate_queries(self.cases, X)
         return QueryScores(
             fitness=np.array([ev.fitness for ev in runs]),
             terms=np.array([ev.terms for ev in runs]),
