@@ -10,7 +10,7 @@ navopt.tuning.queries) and each query, in one warm process (two queries of warm-
   distance on 512 nodes along the longer side (what every query cost before the lazy guide);
 - `lazy 512`, `lazy 256`, `lazy 128`: the query path of navopt.models.guided: one level of T
   for the row's D2 and the distance in a band near the goal, on 512, 256 or 128 nodes (the
-  model option `cells`; map-level tuning uses 256 unless told);
+  model option `cells`; map-level tuning uses 128 unless told);
 - `bitstar`: OMPL's BIT* at navopt's default budget (navopt.plan; its planning time only).
 
 A query's time is everything from the copy of the map with the new start and goal to the

@@ -584,9 +584,9 @@ class GuidedModel(FieldModel):
 
     name = "guided"
     walls_count = True  # the walls repel, so they count for clearance too
-    # A map-level tuning's guide: 256 nodes answer a query in a quarter of the time of 512
-    # (docs/model.md has the measurements).
-    query_options = {"cells": 256}
+    # A map-level tuning's guide: on 128 nodes a query takes a tenth of its time on 512, and
+    # the tuned fields reach as many held-out queries (docs/model.md has the measurements).
+    query_options = {"cells": 128}
 
     def check_options(self, options):
         """`cells`: the guide's grid nodes along the longer side of the bounds, an integer in
