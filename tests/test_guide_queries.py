@@ -9,13 +9,14 @@ import pytest
 from conftest import SCENARIO_DIR
 
 from navopt import FieldParams, Scenario
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.navigator import navigate, navigate_batch
 from navopt.evaluation.problem import evaluate, evaluate_queries
 from navopt.models import guided
-from navopt.models.guided import UNKNOWN, guide_of
+from navopt.models.guided import UNKNOWN, GuidedModel, guide_of
 from navopt.params import DEFAULT_PARAMS
 from navopt.scenario import ScenarioError
-from navopt.tuning import TunedField, fingerprint, read_tuned
+from navopt.tuning import TunedField, fingerprint, read_tuned, tune
 from navopt.tuning.queries import draw_queries
 
 
@@ -180,3 +181,17 @@ def test_a_batch_of_queries_is_split_to_bound_the_memory_of_its_paths(monkeypatc
     assert [len(cases[c]) for c in base.query_chunks(cases, X)] == [3, 3, 1]
     split = evaluate_queries(cases, X)
     assert [ev.fitness.tolist() for ev in split] == [evaluate(c, X).fitness.tolist() for c in cases]
+
+
+def test_a_tuning_uses_the_models_query_options_unless_the_scenario_sets_them():
+    maze = _maze()
+    queries = draw_queries(maze, 1, seed=4)
+    stop = StopRule(max_evals=10, stall_generations=1000, max_generations=2)
+    tuned = tune(maze, queries, "random", seed=1, stop=stop, options={"pop_size": 5}).field
+    assert tuned.model_options == GuidedModel.query_options == {"cells": 128}
+    kept = tune(_maze(64), queries, "random", seed=1, stop=stop, options={"pop_size": 5}).field
+    assert kept.model_options == {"cells": 64}
+    env2 = Scenario.load(SCENARIO_DIR / "env2.json")  # a model without options
+    plain = tune(env2, draw_queries(env2, 1, seed=4), "random", seed=1, stop=stop,
+                 options={"pop_size": 5}).field  # fmt: skip
+    assert plain.model_options == {}
