@@ -90,6 +90,8 @@ class _ScenarioFile(BaseModel):
     param_bounds: dict[str, tuple[Bounded, Bounded]] = Field(default_factory=dict)
     escape: Annotated[bool, Strict()] = False
     model: Annotated[str, Strict()] = models.DEFAULT  # a name of navopt.models
+    # the robot's disc (0: a point)
+    robot_radius: Annotated[Finite, Field(ge=0, le=limits.COORDINATE)] = 0.0
 
     @field_validator("bounds")
     @classmethod
@@ -251,6 +253,8 @@ def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
         hit = np.nonzero(shapely.intersects(np.array(polygons, dtype=object), Point(x, y)))[0]
         if len(hit):
             raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{hit[0]}]")
+        if spec.robot_radius > 0:
+            _check_disc(key, (x, y), spec, polygons)
     step_hi = spec.param_bounds.get("step", (0.0, 0.0))[1]
     if step_hi > 2 * spec.tolerance:
         raise _Located(
@@ -259,6 +263,28 @@ def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
             "the robot could circle the goal without ever reaching it",
         )
     return polygons
+
+
+def _check_disc(key: str, xy: tuple[float, float], spec: _ScenarioFile, polygons) -> None:
+    """A start or goal where the robot's disc would overlap an obstacle or a wall (its centre
+    nearer than robot_radius) is no place for the robot to be."""
+    x, y = xy
+    xmin, ymin, xmax, ymax = spec.bounds
+    radius = spec.robot_radius
+    walls = min(x - xmin, xmax - x, y - ymin, ymax - y)
+    if walls < radius:
+        raise _Located(
+            key, f"({x}, {y}) is {walls:.6g} from the bounds, closer than robot_radius {radius:g}"
+        )
+    if polygons:
+        gaps = shapely.distance(np.array(polygons, dtype=object), Point(x, y))
+        nearest = int(np.argmin(gaps))
+        if gaps[nearest] < radius:
+            raise _Located(
+                key,
+                f"({x}, {y}) is {gaps[nearest]:.6g} from obstacles[{nearest}], closer than "
+                f"robot_radius {radius:g}",
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,6 +305,7 @@ class Scenario:
     description: str = ""
     escape: bool = False  # the navigator's local-minimum escape (navopt.evaluation.navigator)
     model: str = models.DEFAULT  # the field the robot follows: a name of navopt.models
+    robot_radius: float = 0.0  # the robot's disc: collision and clearance count from it
     source: str = "<dict>"
 
     @classmethod
@@ -317,12 +344,14 @@ class Scenario:
             param_bounds={**_default_bounds(spec.tolerance), **spec.param_bounds},
             escape=spec.escape,
             model=spec.model,
+            robot_radius=spec.robot_radius,
             source=source,
         )
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as a JSON-ready dict that `from_dict` reads back to an equal scenario
-        (without `model` for the paper's, so older scenarios serialise as they always did)."""
+        (without `model` for the paper's and `robot_radius` for a point robot, so older
+        scenarios serialise as they always did)."""
         data = {
             "name": self.name,
             "description": self.description,
@@ -338,6 +367,8 @@ class Scenario:
         }
         if self.model != models.DEFAULT:
             data["model"] = self.model
+        if self.robot_radius > 0:
+            data["robot_radius"] = self.robot_radius
         return data
 
     @cached_property
