@@ -195,7 +195,7 @@ MAPS = ["env1", "env2", "env3", "blocks"]
 def test_indexed_metrics_equal_the_brute_force_ones_to_the_bit(name, walls, blocks):
     sc = blocks if name == "blocks" else Scenario.load(SCENARIO_DIR / f"{name}.json")
     e = sc.edges
-    seg, boxes, bounds, grid, _ = clearance_inputs(sc)
+    seg, boxes, bounds, grid, *_ = clearance_inputs(sc)
     hits = free = 0
     for pts in random_paths(sc, 150, seed=len(name) + walls):
         n = len(pts)

@@ -8,8 +8,11 @@ Turning angle θ_k at interior point k is the signed angle from step k−1→k t
 - angle_over_length (Bench-MR's AOL): Σ|θ_k| / path length.
 - d_min: least distance from the path (its segments, not just its points) to any obstacle;
   0 on a collision. mean_clearance: mean over path points of the distance to the nearest
-  obstacle edge (exact for collision-free paths). For a model whose walls repel
-  (`FieldModel.walls_count`, the guided one) the workspace walls count as obstacles for both.
+  obstacle edge (exact for collision-free paths). For a robot with a body (the scenario's
+  `robot_radius` R) both count from its disc (centre distance − R), and a collision is the disc
+  touching an obstacle or leaving the bounds (the centre nearer than R to them). For a model
+  whose walls repel (`FieldModel.walls_count`, the guided one) the workspace walls count as
+  obstacles for both.
 
 The kernels read only the edges near each path point, through the scenario's spatial index
 (navopt.geometry.spatial), so their cost does not grow with the whole map.
@@ -141,7 +144,7 @@ def point_clearances(pts, n, seg, grid):
 
 
 @numba.njit(cache=True)
-def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
+def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls, radius=0.0):
     """For the polyline through pts[:n]: (number of its segments that touch an obstacle edge or
     leave the closed bounds, least distance from the polyline to any obstacle edge, mean over
     its points of the distance to the nearest edge); the guided model (`walls`) counts the
@@ -158,6 +161,11 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
     the first
     point and after a touch. Inside the bounds, the least distance of a segment to the walls is
     at one of its ends; a segment that leaves them crosses a wall (distance 0).
+
+    A robot of `radius` > 0 is a disc about each point: a segment collides where it comes nearer
+    than `radius` to an edge (or, a wall), and both distances count from the disc (the centre's
+    less `radius`, d_min at least 0). Edges within `radius` of a segment are read even when the
+    best distance so far is smaller. At 0 every figure is the point robot's, bit for bit.
     """
     xmin, ymin, xmax, ymax = bounds[0], bounds[1], bounds[2], bounds[3]
     clear = point_clearances(pts, n, seg, grid)
@@ -167,13 +175,13 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
         if walls:
             c = min(c, wall_dist_sq(pts[k, 0], pts[k, 1], bounds))
         total += math.sqrt(c)
-    mean = total / n
+    mean = total / n - radius
     collisions = 0
     best = clear[0]  # no more than the first segment's distance to the first point's nearest
     if walls:
         best = min(best, wall_dist_sq(pts[0, 0], pts[0, 1], bounds))
     if n == 1:
-        return collisions, math.sqrt(best), mean
+        return collisions, _from_disc(best, radius), mean
     near = np.empty(seg.shape[0], dtype=np.int64)
     parity = np.zeros(boxes.shape[0], dtype=np.bool_)
     inside = -1  # is the segment's start inside an obstacle: -1 unknown, 0 no, 1 yes
@@ -183,14 +191,16 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
             xmin <= x1 <= xmax and ymin <= y1 <= ymax and xmin <= x2 <= xmax and ymin <= y2 <= ymax
         )
         touched = False
+        close = False  # nearer than the radius to an edge
+        if radius > 0.0 and not hit:
+            hit = min(wall_dist_sq(x1, y1, bounds), wall_dist_sq(x2, y2, bounds)) < radius * radius
+        far = max(math.sqrt(best), radius)  # searched within: the best so far, or the disc
         length = math.hypot(x2 - x1, y2 - y1)
         bound = 0.5 * (math.sqrt(clear[k]) + math.sqrt(clear[k + 1]) - length)
-        if not bound > padded(
-            grid, math.sqrt(best) * (1.0 + 1e-9), abs(x1) + abs(x2), abs(y1) + abs(y2)
-        ):
+        if not bound > padded(grid, far * (1.0 + 1e-9), abs(x1) + abs(x2), abs(y1) + abs(y2)):
             lox, hix = min(x1, x2), max(x1, x2)
             loy, hiy = min(y1, y2), max(y1, y2)
-            r = padded(grid, math.sqrt(best), abs(lox) + abs(hix), abs(loy) + abs(hiy))
+            r = padded(grid, far, abs(lox) + abs(hix), abs(loy) + abs(hiy))
             m = edges_in_box(grid, lox - r, loy - r, hix + r, hiy + r, near)
             for s in range(m):
                 j = near[s]
@@ -201,7 +211,7 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
                 ex = max(min(ax, bx) - hix, 0.0, lox - max(ax, bx))
                 ey = max(min(ay, by) - hiy, 0.0, loy - max(ay, by))
                 edge_gap = ex * ex + ey * ey
-                if edge_gap > 0.0 and edge_gap >= best:
+                if edge_gap > 0.0 and edge_gap >= best and edge_gap >= radius * radius:
                     continue
                 if segments_touch(x1, y1, x2, y2, ax, ay, bx, by):
                     touched = True
@@ -213,25 +223,37 @@ def polyline_clearance(pts, n, seg, boxes, bounds, grid, walls):
                     point_segment_dist_sq(bx, by, x1, y1, x2, y2),
                 )
                 best = min(best, d)
+                close = close or d < radius * radius
         if touched:
             inside = -1
         elif inside < 0:
             inside = inside_any_obstacle(grid, seg, boxes, x1, y1, near, parity)
-        if touched or inside == 1 or (walls and hit):  # out of bounds crosses a wall
+        if touched or close or inside == 1 or (walls and hit):  # out of bounds crosses a wall
             hit = True
             best = 0.0
         elif walls:
             best = min(best, wall_dist_sq(x2, y2, bounds))
         collisions += hit
-    return collisions, math.sqrt(best), mean
+    return collisions, _from_disc(best, radius), mean
+
+
+@numba.njit(cache=True, inline="always")
+def _from_disc(best, radius):
+    """The least centre distance (its square, `best`) as the disc's, never below 0."""
+    d = math.sqrt(best) - radius
+    if d < 0.0:
+        d = 0.0
+    return d
 
 
 @numba.njit(cache=True)
-def _measure_one(out, pts, n, seg, boxes, bounds, grid, walls):
+def _measure_one(out, pts, n, seg, boxes, bounds, grid, walls, radius):
     length = 0.0
     for k in range(n - 1):
         length += math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
-    collisions, d_min, mean_clearance = polyline_clearance(pts, n, seg, boxes, bounds, grid, walls)
+    collisions, d_min, mean_clearance = polyline_clearance(
+        pts, n, seg, boxes, bounds, grid, walls, radius
+    )
     rd_back, cusps, turn_total, max_turn = _turn_metrics(pts, n)
     out[0] = length
     out[1] = collisions
@@ -244,16 +266,17 @@ def _measure_one(out, pts, n, seg, boxes, bounds, grid, walls):
 
 
 @numba.njit(cache=True, parallel=True)
-def _measure_many(points, steps, seg, boxes, bounds, grid, walls):
+def _measure_many(points, steps, seg, boxes, bounds, grid, walls, radius):
     out = np.empty((points.shape[0], 8))
     for k in numba.prange(points.shape[0]):
-        _measure_one(out[k], points[k], steps[k] + 1, seg, boxes, bounds, grid, walls)
+        _measure_one(out[k], points[k], steps[k] + 1, seg, boxes, bounds, grid, walls, radius)
     return out
 
 
 def clearance_inputs(scenario) -> tuple:
-    """(seg, boxes, bounds, grid, walls): what `polyline_clearance` needs after the points; the
-    walls count where the scenario's model says they do."""
+    """(seg, boxes, bounds, grid, walls, radius): what `polyline_clearance` needs after the
+    points; the walls count where the scenario's model says they do, and the robot's disc is the
+    scenario's."""
     e = scenario.edges
     return (
         e.segments,
@@ -261,6 +284,7 @@ def clearance_inputs(scenario) -> tuple:
         np.asarray(scenario.bounds, dtype=np.float64),
         scenario.edge_grid.arrays,
         scenario.field_model.walls_count,
+        float(scenario.robot_radius),
     )
 
 
