@@ -84,13 +84,35 @@ def shortest_path(
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
+    bounds, obstacles_wkb = _for_disc(scenario)
     key = (
-        tuple(map(float, scenario.bounds)),
+        bounds,
         tuple(map(float, scenario.start if start is None else start)),
         tuple(map(float, scenario.goal)),
-        tuple(shapely.to_wkb(scenario.obstacles)),
+        obstacles_wkb,
     )
     return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
+
+
+def _for_disc(scenario: Scenario) -> tuple[tuple[float, ...], tuple[bytes, ...]]:
+    """The bounds and obstacles (WKB) that the centre of the scenario's robot keeps out of: its
+    own for a point robot; for a disc of radius R, the bounds shrunk and the obstacles buffered by
+    R·(1 − _MARGIN). That polygonal buffer lies inside the true offset (GEOS's chords cut its
+    arcs), so a path keeping R lies in the free region and no length ratio falls below 1; its
+    optimum is at most what the chords' 0.27 % dip shortens the arcs by below the disc's."""
+    bounds = tuple(map(float, scenario.bounds))
+    obstacles_wkb = tuple(shapely.to_wkb(scenario.obstacles))
+    radius = float(scenario.robot_radius)
+    if radius == 0:
+        return bounds, obstacles_wkb
+    return _buffered(bounds, obstacles_wkb, radius * (1 - _MARGIN))
+
+
+@lru_cache(maxsize=8)
+def _buffered(bounds, obstacles_wkb, r) -> tuple[tuple[float, ...], tuple[bytes, ...]]:
+    xmin, ymin, xmax, ymax = bounds
+    grown = shapely.buffer(shapely.from_wkb(list(obstacles_wkb)), r, quad_segs=QUAD_SEGS)
+    return (xmin + r, ymin + r, xmax - r, ymax - r), tuple(shapely.to_wkb(grown))
 
 
 def free_part(bounds, blocked: BaseGeometry, start, goal) -> BaseGeometry | None:
@@ -398,6 +420,9 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
     The path and its gap lie in the reference's free region, so by the triangle inequality a
     ratio is never below 1.
 
+    For a robot with a body (`robot_radius` R) every reference is the disc's (`_for_disc`) and
+    c counts from the disc, as d_min does.
+
     The ratios are None unless the path `arrived` (reached the goal without a collision): a
     failed path is not "close to the optimum". Other entries are None where they do not apply:
     a colliding path has no own clearance, and where no reference path exists (the goal is
@@ -429,7 +454,7 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
     walls = float(
         np.min([points[:, 0] - xmin, xmax - points[:, 0], points[:, 1] - ymin, ymax - points[:, 1]])
     )
-    c = min(d_min, walls) / INFLATION * (1 - _MARGIN)
+    c = min(d_min, walls - scenario.robot_radius) / INFLATION * (1 - _MARGIN)
     arrival = scenario.tolerance
     same = _reference(scenario, c, arrival=arrival) if c > 0 else None
     if same is not None:
