@@ -123,11 +123,12 @@ def guide_of(scenario) -> Guide:
         float(scenario.tolerance),
         tuple(shapely.to_wkb(scenario.obstacles)),
         tuple(map(float, scenario.param_bounds["d2"])),
+        float(scenario.robot_radius),
     )
 
 
 @lru_cache(maxsize=8)
-def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
+def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds, robot_radius) -> Guide:
     xmin, ymin, xmax, ymax = bounds
     width, height = xmax - xmin, ymax - ymin
     room = shapely.box(*bounds)
@@ -148,8 +149,10 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds) -> Guide:
             break  # no finer grid joins what the exact free region does not
         cells *= 2
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
+    # Clearances count from the robot's disc (radius 0: a point).
     reach = min(_clearance(start, frame, blocked), _clearance(goal, frame, blocked) + tolerance)
-    clearance = grid.clearance()
+    reach -= robot_radius
+    clearance = np.maximum(grid.clearance() - robot_radius, 0.0)
     phi = np.ma.MaskedArray(np.hypot(gx - goal[0], gy - goal[1]) - radius, mask=~free)
     # A margin above the reach would lengthen the route and could not raise d_min.
     top = min(d2_bounds[1], max(d2_bounds[0], reach / MARGIN_PER_D2))

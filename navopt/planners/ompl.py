@@ -8,6 +8,8 @@ motion between two states is valid, when the closed segment between them (one po
 state) stays in the bounds and keeps at least the clearance from every obstacle — at clearance
 0, touches no obstacle — computed by navopt.evaluation.metrics.polyline_clearance, the kernel that
 measures every navopt path (in the guided model the workspace walls count as obstacles there).
+That kernel counts from the robot's disc (the scenario's `robot_radius`), so the planners plan
+for the disc: a state is valid where the disc, grown by the clearance, touches nothing.
 
 Reproducibility: OMPL seeds every generator it creates from one seed sequence, so it is
 reseeded from `seed` before anything of OMPL is built. (OMPL logs an error when it is reseeded

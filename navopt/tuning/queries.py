@@ -34,6 +34,7 @@ class FreeSpace:
     outside the obstacles buffered by it), indexed so that many points are placed at once."""
 
     def __init__(self, scenario: Scenario, clearance: float):
+        clearance = max(clearance, scenario.robot_radius)  # no nearer than the robot's disc fits
         xmin, ymin, xmax, ymax = scenario.bounds
         if not (math.isfinite(clearance) and 0 <= clearance < min(xmax - xmin, ymax - ymin) / 2):
             raise TuningError(
