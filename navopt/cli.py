@@ -694,6 +694,12 @@ def import_map(
             "(default: GeoJSON lon/lat, WKT planar)."
         ),
     ] = None,
+    robot_radius: Annotated[
+        float,
+        typer.Option(
+            help="The robot's radius R: paths keep R from obstacles and walls.", metavar="R"
+        ),
+    ] = 0.0,
 ):
     """Convert a map into a scenario that `navopt solve` can run as it is (docs/import.md)."""
     with _reported():
@@ -715,6 +721,7 @@ def import_map(
             margin=margin,
             strokes=strokes,
             crs=crs,
+            robot_radius=robot_radius,
         )
         with _writing("--out"):
             write_json(out, scenario)

@@ -6,10 +6,11 @@ the task settings are fitted to the map (docs/import.md):
 
 - u, the map's length unit, is the paper's 40 × 40 workspace scaled to the map (its larger side
   / 40) and shrunk to the bottleneck c — the largest clearance a start–goal route can keep from
-  obstacles and walls (navopt.importers.fitting) — where passages are narrower, rounded down to
-  two significant digits;
-- tolerance = u / 2, step in [u / 5, u] (at most 2·tolerance), D1 in [u / 10, min(3u, 0.9·c)]
-  (the robot passes a gap only if D1 is below its half-width), D2 in [u / 2, 10u];
+  obstacles and walls (navopt.importers.fitting), from the robot's disc of radius R (0 by
+  default, `robot_radius`) — where passages are narrower, rounded down to two significant digits;
+- tolerance = u / 2, step in [u / 5, u] (at most 2·tolerance), D1 in [R + u / 10,
+  R + min(3u, 0.9·c)] (the robot passes a gap only if D1 is below its half-width), D2 in
+  [R + u / 2, R + 10u]: the field's ranges count from the centre, so the disc's are shifted by R;
 - max_steps = 1.5 · (shortest path length) / (least step): even at its least step the robot can
   walk 1.5 times the shortest path;
 - eq. 12's weights in units of u: the default weights with w1 (on the length f1) divided by u and
@@ -67,13 +68,15 @@ def import_map(
     margin: float | None = None,
     strokes: str | None = None,
     crs: str | None = None,
+    robot_radius: float = 0.0,
 ) -> dict:
     """The scenario (as `Scenario.to_dict` writes it) for navigating the map at `path` from
     `start` to `goal`, in workspace units. `resolution` overrides the size of one map unit (a
     grid cell, an image pixel, an SVG user unit); `tolerance` overrides the fitted one.
     `bounds` (x0, y0, x1, y1) replaces the map's extent and `margin` widens it on every side.
     `strokes` ("walls", the default, or "ignore") is for SVG; `crs` ("planar", "lonlat" or a
-    CRS pyproj knows) for GeoJSON and WKT. Raises MapError for a file, option, start or goal
+    CRS pyproj knows) for GeoJSON and WKT. `robot_radius` makes the robot a disc (docs/import.md).
+    Raises MapError for a file, option, start or goal
     that cannot be used; the message names the file and the field or option."""
     path = Path(path)
     reader = READERS.get(path.suffix.lower())
@@ -85,6 +88,8 @@ def import_map(
     for option, value in (("resolution", resolution), ("tolerance", tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise MapError(f"{path}: --{option} must be a positive number, got {value}")
+    if not (math.isfinite(robot_radius) and robot_radius >= 0):
+        raise MapError(f"{path}: --robot-radius must be a number >= 0, got {robot_radius}")
     given = {k: v for k, v in (("strokes", strokes), ("crs", crs)) if v is not None}
     for option in given.keys() - set(READER_OPTIONS.get(path.suffix.lower(), ())):
         formats = [ext for ext, names in READER_OPTIONS.items() if option in names]
@@ -112,20 +117,28 @@ def import_map(
             goal=tuple(map(float, goal)),
             obstacles=tuple(obstacles),
             model=models.FOR_MAPS,
+            robot_radius=float(robot_radius),
         ).to_dict(),
     )
     try:
         measures = measure(draft)
     except NoPathError:
         raise MapError(f"{path}: goal {goal} cannot be reached from start {start}") from None
+    if not measures.bottleneck > robot_radius:
+        raise MapError(
+            f"{path}: --robot-radius: a disc of radius {robot_radius:g} cannot pass from start "
+            f"to goal: the best route's narrowest passage has half-width "
+            f"{measures.bottleneck:.4g}"
+        )
     xmin, ymin, xmax, ymax = draft.bounds
-    bottleneck, shortest = _two_digits(measures.bottleneck), measures.shortest
+    bottleneck, shortest = _two_digits(measures.bottleneck - robot_radius), measures.shortest
     unit = _two_digits(min(max(xmax - xmin, ymax - ymin) / PAPER_SIDE, bottleneck))
     tol = unit / 2 if tolerance is None else tolerance
     data = draft.to_dict()
     data["description"] = (
         f"Imported from {path.name}: {len(obstacles)} obstacles, unit u = {unit:.4g}, "
-        f"bottleneck clearance {bottleneck:.4g}, shortest path {shortest:.4g}."
+        f"bottleneck clearance {bottleneck:.4g}, shortest path {shortest:.4g}"
+        + (f" for a robot of radius {robot_radius:g}." if robot_radius > 0 else ".")
         + "".join(f" {note[0].upper()}{note[1:]}." for note in shapes.notes)
     )
     data["tolerance"] = tol
@@ -135,8 +148,8 @@ def import_map(
     data["param_bounds"] = {
         **data["param_bounds"],
         "step": step,
-        "d1": [unit / 10, min(3 * unit, 0.9 * bottleneck)],
-        "d2": [unit / 2, 10 * unit],
+        "d1": [robot_radius + unit / 10, robot_radius + min(3 * unit, 0.9 * bottleneck)],
+        "d2": [robot_radius + unit / 2, robot_radius + 10 * unit],
     }
     return _checked(path, data).to_dict()
 
