@@ -8,10 +8,17 @@ distance transform, walls included), then
 
 - the bottleneck c: the largest clearance at which the pixels that keep at least c form one
   connected part coming within c of both start and goal (bisection) — the half-width of the
-  narrowest passage the best route must take, to about a pixel;
+  narrowest passage the best route must take, to about a pixel. Where that is under
+  EXACT_PIXELS pixels (a warehouse's one-cell aisles are 1.6 pixels wide on a 321-cell map), a
+  pixel is too coarse to tell: c is measured again on the exact free region (the bounds shrunk
+  and the obstacles buffered by c, bisection), then snapped to the half-distance of the two
+  edges (or edge and wall) that close the passage, so that an aisle of width 1 measures 0.5;
 - the shortest route: the geodesic distance from the goal at the start, by fast marching
-  (scikit-fmm), to a few pixels; where a passage is too narrow for the raster,
-  navopt.geometry.optimum's exact shortest path instead.
+  (scikit-fmm), to a few pixels, over the pixels the robot's disc fits in (`robot_radius`);
+  where a passage is too narrow for the raster, navopt.geometry.optimum's exact shortest path
+  instead.
+
+The bottleneck is the centre's; the importer takes the disc's off it.
 """
 
 from __future__ import annotations
@@ -24,13 +31,16 @@ import shapely
 import skfmm
 from scipy.ndimage import label
 
-from navopt.geometry.optimum import NoPathError, free_part, optimal_length
+from navopt.geometry.optimum import QUAD_SEGS, NoPathError, free_part, optimal_length
 from navopt.geometry.overlay import union
 from navopt.geometry.raster import Raster
+from navopt.geometry.workspace import AX, AY, BX, BY
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
 BISECTIONS = 12
+EXACT_PIXELS = 3  # a bottleneck under this many pixels is measured again on the exact region
+EXACT_BISECTIONS = 8
 
 
 @dataclass(frozen=True)
@@ -41,7 +51,7 @@ class Measures:
 
 def measure(scenario: Scenario) -> Measures:
     """Raises NoPathError if the goal cannot be reached from the start."""
-    region = _region(scenario)
+    blocked, region = _region(scenario)
     pixels = Raster.pixels(scenario.bounds, RASTER, region)
     gx, gy, hx, hy = pixels.gx, pixels.gy, pixels.hx, pixels.hy
     clearance = np.maximum(pixels.clearance() - 0.5 * max(hx, hy), 0.0)  # centres to walls
@@ -50,20 +60,66 @@ def measure(scenario: Scenario) -> Measures:
     )
     # a passage narrower than a pixel leaves no clearance to measure: call it a quarter pixel
     bottleneck = max(_widest(clearance, start, goal, max(hx, hy)), 0.25 * min(hx, hy))
-    shortest = _geodesic(pixels.free, gx, gy, scenario.goal, start, max(hx, hy))
+    if bottleneck < EXACT_PIXELS * max(hx, hy):
+        bottleneck = _exact_widest(scenario, blocked, bottleneck, bottleneck + 2 * max(hx, hy))
+    fits = pixels.free if scenario.robot_radius == 0 else clearance >= scenario.robot_radius
+    shortest = _geodesic(fits, gx, gy, scenario.goal, start, max(hx, hy))
     if not math.isfinite(shortest):
         shortest = optimal_length(scenario)
     return Measures(bottleneck, shortest)
 
 
 def _region(scenario: Scenario):
-    """The part of the free region that holds the start; NoPathError if the goal is elsewhere."""
+    """The obstacles' union, and the part of the free region that holds the start; NoPathError
+    if the goal is elsewhere."""
     blocked = union(scenario.obstacles)
     part = free_part(scenario.bounds, blocked, scenario.start, scenario.goal)
     if part is None:
         raise NoPathError(f"goal {scenario.goal} cannot be reached from start {scenario.start}")
     shapely.prepare(part)
-    return part
+    return blocked, part
+
+
+def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> float:
+    """The bottleneck on the exact free region, searched below `high` (the raster's `guess` plus
+    its error): the largest c at which a part of the bounds shrunk by c, less the obstacles
+    buffered by c, comes within c of both start and goal. Connection is lost where two edges'
+    buffers meet, at half their distance: the bisection's last interval is snapped to the least
+    such half-distance in it."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    ends = shapely.points([scenario.start, scenario.goal])
+
+    def joined(c: float) -> bool:
+        if 2 * c >= min(xmax - xmin, ymax - ymin):
+            return False
+        room = shapely.box(xmin + c, ymin + c, xmax - c, ymax - c)
+        parts = shapely.get_parts(room.difference(shapely.buffer(blocked, c, quad_segs=QUAD_SEGS)))
+        near = shapely.distance(parts[:, None], ends[None, :]) <= c
+        return bool(near.all(axis=1).any())
+
+    if joined(high):
+        return high
+    low = guess if joined(guess) else 0.0
+    for _ in range(EXACT_BISECTIONS):
+        c = 0.5 * (low + high)
+        low, high = (c, high) if joined(c) else (low, c)
+    closing = _half_gaps(scenario, low, high)
+    return float(closing.min()) if len(closing) else low
+
+
+def _half_gaps(scenario: Scenario, low: float, high: float) -> np.ndarray:
+    """Half the distances in [low, high] between two obstacle edges, or an edge and a wall."""
+    seg = scenario.edges.segments
+    xmin, ymin, xmax, ymax = scenario.bounds
+    walls = [[(xmin, ymin), (xmax, ymin)], [(xmax, ymin), (xmax, ymax)],
+             [(xmax, ymax), (xmin, ymax)], [(xmin, ymax), (xmin, ymin)]]  # fmt: skip
+    lines = np.concatenate(
+        [shapely.linestrings(np.stack([seg[:, [AX, AY]], seg[:, [BX, BY]]], axis=1)),
+         shapely.linestrings(walls)]
+    )  # fmt: skip
+    i, j = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=2 * high)
+    half = shapely.distance(lines[i[i < j]], lines[j[i < j]]) / 2
+    return half[(half >= low) & (half <= high)]
 
 
 def _pixel(xy, bounds, hx, hy, shape) -> tuple[int, int]:
