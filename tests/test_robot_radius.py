@@ -74,9 +74,11 @@ def _reference(scenario: Scenario, pts: np.ndarray):
 
 @pytest.mark.parametrize("name", ["door", "env2"])
 def test_collision_and_clearance_count_from_the_disc(name):
-    sc = door(0.3) if name == "door" else Scenario.from_dict(
-        {**Scenario.load(SCENARIO_DIR / "env2.json").to_dict(), "robot_radius": 0.3}
-    )  # fmt: skip
+    if name == "door":
+        sc = door(0.3)
+    else:
+        env2 = Scenario.load(SCENARIO_DIR / "env2.json").to_dict()
+        sc = Scenario.from_dict({**env2, "robot_radius": 0.3})
     inputs = clearance_inputs(sc)
     assert inputs[-1] == 0.3
     hits = free = 0
@@ -194,9 +196,9 @@ def test_the_importer_fits_the_disc_and_refuses_one_that_cannot_pass(tmp_path):
     out = tmp_path / "s.json"
     run = CliRunner().invoke(
         app,
-        ["import", str(AISLES), "--start", "5.5,-7.5", "--goal", "314.5,-7.5", "--out", str(out),
-         "--robot-radius", "-1"],
-    )  # fmt: skip
+        ["import", str(AISLES), "--start", "5.5,-7.5", "--goal", "314.5,-7.5"]
+        + ["--out", str(out), "--robot-radius", "-1"],
+    )
     assert run.exit_code == 2 and "--robot-radius" in run.output and not out.exists()
 
 

@@ -110,13 +110,14 @@ def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> flo
 def _half_gaps(scenario: Scenario, low: float, high: float) -> np.ndarray:
     """Half the distances in [low, high] between two obstacle edges, or an edge and a wall."""
     seg = scenario.edges.segments
-    xmin, ymin, xmax, ymax = scenario.bounds
-    walls = [[(xmin, ymin), (xmax, ymin)], [(xmax, ymin), (xmax, ymax)],
-             [(xmax, ymax), (xmin, ymax)], [(xmin, ymax), (xmin, ymin)]]  # fmt: skip
-    lines = np.concatenate(
-        [shapely.linestrings(np.stack([seg[:, [AX, AY]], seg[:, [BX, BY]]], axis=1)),
-         shapely.linestrings(walls)]
-    )  # fmt: skip
+    frame = shapely.get_coordinates(shapely.box(*scenario.bounds).exterior)
+    ends = np.concatenate(
+        [
+            np.stack([seg[:, [AX, AY]], seg[:, [BX, BY]]], axis=1),
+            np.stack([frame[:-1], frame[1:]], axis=1),
+        ]
+    )
+    lines = shapely.linestrings(ends)
     i, j = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=2 * high)
     half = shapely.distance(lines[i[i < j]], lines[j[i < j]]) / 2
     return half[(half >= low) & (half <= high)]
