@@ -189,8 +189,9 @@ def test_the_importer_fits_the_disc_and_refuses_one_that_cannot_pass(tmp_path):
     bounds = disc["param_bounds"]
     assert bounds["step"] == [0.06, 0.3] and bounds["d1"][0] == pytest.approx(0.2 + 0.03)
     assert bounds["d1"][1] == pytest.approx(0.2 + 0.27) and bounds["d2"][0] == 0.2 + 0.15
-    with pytest.raises(MapError, match="--robot-radius: a disc of radius 0.5 cannot pass"):
-        import_map(AISLES, *AISLE_ENDS, robot_radius=0.5)
+    for radius in (0.5, 0.6):  # at, and beyond, the aisles' half-width
+        with pytest.raises(MapError, match=f"--robot-radius: a disc of radius {radius} cannot"):
+            import_map(AISLES, *AISLE_ENDS, robot_radius=radius)
     with pytest.raises(MapError, match=r"start: .*closer than robot_radius 6"):
         import_map(AISLES, *AISLE_ENDS, robot_radius=6.0)
     out = tmp_path / "s.json"

@@ -46,7 +46,7 @@ EXACT_BISECTIONS = 8
 @dataclass(frozen=True)
 class Measures:
     bottleneck: float  # half-width of the narrowest passage on the best route
-    shortest: float  # length of the shortest route from start to goal
+    shortest: float  # length of the shortest route from start to goal (inf: the disc is stuck)
 
 
 def measure(scenario: Scenario) -> Measures:
@@ -62,6 +62,8 @@ def measure(scenario: Scenario) -> Measures:
     bottleneck = max(_widest(clearance, start, goal, max(hx, hy)), 0.25 * min(hx, hy))
     if bottleneck < EXACT_PIXELS * max(hx, hy):
         bottleneck = _exact_widest(scenario, blocked, bottleneck, bottleneck + 2 * max(hx, hy))
+    if not bottleneck > scenario.robot_radius:
+        return Measures(bottleneck, math.inf)  # the robot's disc cannot pass: no route
     fits = pixels.free if scenario.robot_radius == 0 else clearance >= scenario.robot_radius
     shortest = _geodesic(fits, gx, gy, scenario.goal, start, max(hx, hy))
     if not math.isfinite(shortest):
