@@ -23,6 +23,7 @@ from navopt.evaluation.navigator import Path as NavPath
 from navopt.geometry.optimum import optimal_length
 from navopt.importers import MapError, import_map
 from navopt.importers.fitting import measure as fitted_measures
+from navopt.models.guided import MARGIN_PER_D2, guide_of
 from navopt.planners import Budget, plan
 from navopt.scenario import Scenario, ScenarioError
 from navopt.solver import solve
@@ -212,3 +213,13 @@ def test_one_cell_aisles_measure_half_a_cell():
     fitted = import_map(AISLES, *AISLE_ENDS)
     assert fitted["param_bounds"]["step"] == [0.1, 0.5]
     assert fitted["param_bounds"]["d1"][1] == pytest.approx(0.45)
+
+
+def test_the_guide_counts_clearance_from_the_disc():
+    """The guide's margins stop at the reach, the most clearance a path can keep: the start's
+    clearance (2 from the wall here), less the disc's radius."""
+    point, disc = (door(r, width=1.2, model="guided", start=[7, 3]) for r in (0.0, 0.5))
+    d2_low, d2_high = point.param_bounds["d2"]
+    assert d2_low < 2.0 / MARGIN_PER_D2 < d2_high
+    assert guide_of(point).levels[-1] == pytest.approx(2.0 / MARGIN_PER_D2)
+    assert guide_of(disc).levels[-1] == pytest.approx(1.5 / MARGIN_PER_D2)
