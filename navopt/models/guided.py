@@ -227,11 +227,14 @@ def guide_of(scenario) -> Guide:
         tuple(map(float, scenario.param_bounds["d2"])),
         float(scenario.param_bounds["step"][1]),
         int(scenario.model_options.get("cells", GUIDE_CELLS)),
+        float(scenario.robot_radius),
     )
 
 
 @lru_cache(maxsize=8)
-def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds, step, base) -> Guide:
+def _build(
+    bounds, start, goal, tolerance, obstacles_wkb, d2_bounds, step, base, robot_radius
+) -> Guide:
     xmin, ymin, xmax, ymax = bounds
     width, height = xmax - xmin, ymax - ymin
     room = _map(bounds, obstacles_wkb)
@@ -247,7 +250,10 @@ def _build(bounds, start, goal, tolerance, obstacles_wkb, d2_bounds, step, base)
             break  # no finer grid joins what the exact free region does not
         cells *= 2
     # No path keeps more clearance than its start has, or than a point within Tol of the goal.
-    reach = min(room.clearance(start), room.clearance(goal) + tolerance)
+    # Clearances count from the robot's disc (radius 0: a point).
+    reach = min(room.clearance(start), room.clearance(goal) + tolerance) - robot_radius
+    if robot_radius > 0:
+        clearance = np.maximum(clearance - robot_radius, 0.0)
     phi = np.ma.MaskedArray(
         np.hypot(grid.gx - goal[0], grid.gy - goal[1]) - radius, mask=~grid.free
     )

@@ -42,11 +42,11 @@ GEOMETRY_KEYS = ("bounds", "obstacles", "model", "tolerance", "max_steps", "weig
 
 def fingerprint(scenario: Scenario) -> str:
     """SHA-256 of the scenario's canonical geometry JSON (GEOMETRY_KEYS of `Scenario.to_dict`,
-    sorted keys, no spaces): equal for two files of one map whatever their start and goal."""
+    and the robot's radius where it has one; sorted keys, no spaces): equal for two files of one
+    map whatever their start and goal."""
     data = {**scenario.to_dict(), "model": scenario.model}
-    canonical = json.dumps(
-        {k: data[k] for k in GEOMETRY_KEYS}, sort_keys=True, separators=(",", ":")
-    )
+    keys = (*GEOMETRY_KEYS, *(["robot_radius"] if "robot_radius" in data else []))
+    canonical = json.dumps({k: data[k] for k in keys}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
 
 
