@@ -195,3 +195,10 @@ def test_a_tuning_uses_the_models_query_options_unless_the_scenario_sets_them():
     plain = tune(env2, draw_queries(env2, 1, seed=4), "random", seed=1, stop=stop,
                  options={"pop_size": 5}).field  # fmt: skip
     assert plain.model_options == {}
+
+
+def test_a_tuned_field_is_refused_for_the_map_with_another_robot_radius():
+    env2 = Scenario.load(SCENARIO_DIR / "env2.json")
+    body = Scenario.from_dict({**env2.to_dict(), "robot_radius": 0.1})
+    assert fingerprint(env2) != fingerprint(body)
+    assert fingerprint(env2) == fingerprint(Scenario.from_dict(env2.to_dict()))
