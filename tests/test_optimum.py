@@ -585,3 +585,84 @@ def test_an_optimum_that_stops_on_arrival_is_compared_at_ratio_one(gx, gy, tol, 
     d_min = min(line.distance(s.obstacles[0]), line.distance(shapely.box(0, 0, 40, 40).exterior))
     ratio = against_optimum(s, cut, d_min, arrived=True)["length_ratio_same_clearance"]
     assert ratio is not None and 1 - 1e-12 <= ratio < 1.01  # 1e-12: rounding of the sums
+
+
+# Lengths the search gave before its outline verdicts (`_visibility`) and its point grid
+# (`_point_cells`) replaced most shapely.covers calls (benchmarks/reference_speed.py --save).
+BEFORE = {
+    "env1": (53.41873349119982, 53.50172318372849, 53.921407911245225),
+    "env2": (51.63408885778715, 51.68870747170509, 51.92555490314941),
+    "env3": (53.167317934921556, 53.308165276226624, 53.903281984416985),
+    "maze": (99.84111277508889, 100.60613683743051, 103.63340337221615),
+}
+DEPOT = Path(__file__).resolve().parent.parent / "benchmarks" / "data" / "depot.yaml"
+
+
+@pytest.mark.parametrize("name", sorted(BEFORE))
+def test_the_faster_search_gives_the_lengths_it_gave_before(name):
+    s = Scenario.load(SCENARIOS / f"{name}.json")
+    for c, before in zip((0.0, 0.1, 0.49), BEFORE[name], strict=True):
+        assert shortest_path(s, c, arrival=s.tolerance).length == pytest.approx(before, abs=1e-9)
+
+
+def test_the_faster_search_gives_an_imported_maps_lengths_as_before():
+    """navigation2's depot (4,288 edges, walls one pixel thick: many touching, collinear edges),
+    benchmarks/real_maps.py's first pair of seed 0."""
+    from navopt.importers import import_map
+
+    spec = import_map(
+        DEPOT, (19.236242957107923, 4.14122605627541), (1.2374004228730797, 0.2536992053629216)
+    )
+    s = Scenario.from_dict(spec)
+    for c, before in ((0.0, 18.486375811973986), (0.1, 18.51145002819744)):
+        assert shortest_path(s, c, arrival=s.tolerance).length == pytest.approx(before, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("path", "c"),
+    [(SCENARIOS / "env2.json", 0.0), (SCENARIOS / "env2.json", 0.3), (DEPOT, 0.0), (DEPOT, 0.1)],
+)
+def test_the_outline_verdicts_agree_with_shapely(path, c):
+    """Every segment `_visibility` calls certain, from a hundred corners to their tangent
+    candidates: shapely.covers says the same."""
+    from navopt.geometry import optimum
+    from navopt.importers import import_map
+
+    if path.suffix == ".json":
+        s = Scenario.load(path)
+    else:
+        s = Scenario.from_dict(
+            import_map(
+                path,
+                (19.236242957107923, 4.14122605627541),
+                (1.2374004228730797, 0.2536992053629216),
+            )
+        )
+    region = optimum._region(
+        tuple(map(float, s.bounds)),
+        tuple(map(float, s.goal)),
+        tuple(shapely.to_wkb(s.obstacles)),
+        c,
+        s.tolerance if c > 0 else 0.0,
+    )
+    points = np.vstack([s.start, s.goal, region.vertices])
+    unit_before = optimum._unit(region.before - points[2:])
+    unit_after = optimum._unit(region.after - points[2:])
+    cells = optimum._point_cells(points)
+    n = len(points)
+    done, dist = np.zeros(n, dtype=bool), np.full(n, np.inf)
+    certain = tested = 0
+    for u in range(0, n, max(1, n // 100)):
+        dist[:] = np.inf
+        dist[u] = 0.0  # as if u were settled first: every tangent candidate is shorter
+        near, _ = optimum._shorter_tangents(u, points, unit_before, unit_after, done, dist, cells)
+        seen = optimum._visibility(
+            u, near, points, region.before, region.after, unit_before, unit_after, *region.outline
+        )
+        sure = seen != 0
+        ends = np.stack([np.broadcast_to(points[u], (sure.sum(), 2)), points[near[sure]]], 1)
+        assert np.array_equal(
+            shapely.covers(region.free, shapely.linestrings(ends)), seen[sure] > 0
+        )
+        certain, tested = certain + sure.sum(), tested + len(near)
+    assert certain > 0.8 * tested  # most verdicts are certain, so this tests something

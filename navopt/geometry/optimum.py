@@ -236,11 +236,10 @@ def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...
 def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     """A* from point 0 to point 1 over the tangent visibility graph, built lazily: a point's edges
     are found when it is settled, and only those that would shorten a path are tested for
-    visibility, first against a grid of the free region's outline (a proper crossing of an
-    outline edge, whose orientation signs are certain, leaves the free region), then the rest by
-    `shapely.covers`. The Euclidean distance to the goal is consistent, so A* settles the goal at
-    the same distance as Dijkstra on the whole graph. Returns the point indices from goal back to
-    start, or None if the goal cannot be reached."""
+    visibility against a grid of the free region's outline (`_visibility`); the few it cannot
+    decide with certainty go to `shapely.covers`. The Euclidean distance to the goal is
+    consistent, so A* settles the goal at the same distance as Dijkstra on the whole graph.
+    Returns the point indices from goal back to start, or None if the goal cannot be reached."""
     n = len(points)
     corners = points[2:]
     unit_before = _unit(region.before - corners)
@@ -251,6 +250,7 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     done = np.zeros(n, dtype=bool)
     dist[0] = 0.0
     heap = [(heuristic[0], 0)]
+    cells = _point_cells(points)
     while heap:
         f, u = heapq.heappop(heap)
         if done[u] or f > dist[u] + heuristic[u]:
@@ -258,19 +258,18 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
         if u == 1:
             break
         done[u] = True
-        near = _tangent_neighbours(u, points, unit_before, unit_after, done)
+        near, through = _shorter_tangents(u, points, unit_before, unit_after, done, dist, cells)
         if len(near) == 0:
             continue
-        lo, hi = np.minimum(u, near), np.maximum(u, near)
-        through = dist[u] + np.hypot(*(points[hi] - points[lo]).T)
-        better = through < dist[near]
-        near, through = near[better], through[better]
-        if len(near) == 0:
-            continue
-        ends = np.stack([np.broadcast_to(points[u], (len(near), 2)), points[near]], axis=1)
-        open_ = ~_crossing(ends, *region.outline)
-        if open_.any():
-            open_[open_] = shapely.covers(region.free, shapely.linestrings(ends[open_]))
+        seen = _visibility(
+            u, near, points, region.before, region.after, unit_before, unit_after, *region.outline
+        )
+        if (unsure := seen == 0).any():
+            ends = np.stack(
+                [np.broadcast_to(points[u], (unsure.sum(), 2)), points[near[unsure]]], 1
+            )
+            seen[unsure] = np.where(shapely.covers(region.free, shapely.linestrings(ends)), 1, -1)
+        open_ = seen > 0
         for v, d in zip(near[open_].tolist(), through[open_].tolist(), strict=True):
             dist[v] = d
             pred[v] = u
@@ -283,31 +282,85 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     return order
 
 
+# Points per cell of the grid `_shorter_tangents` walks: fewer cells to test, or fewer points.
+_POINTS_PER_CELL = 16
+
+
+def _point_cells(points: np.ndarray) -> tuple:
+    """The points bucketed in a grid of square cells (about _POINTS_PER_CELL each): origin and
+    side, columns and rows, and each cell's point indices (cell c holds
+    items[start[c]:start[c + 1]])."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    side = max(math.sqrt(float(np.prod(hi - lo)) * _POINTS_PER_CELL / len(points)), 1e-300)
+    side = max(side, float((hi - lo).max()) / 1024, 1e-300)  # a thin map: at most 1024 columns
+    dims = np.maximum(np.ceil((hi - lo) / side).astype(np.int64), 1)
+    ij = np.minimum(((points - lo) / side).astype(np.int64), dims - 1)
+    cell = ij[:, 1] * dims[0] + ij[:, 0]
+    items = np.argsort(cell, kind="stable")
+    start = np.searchsorted(cell[items], np.arange(dims[0] * dims[1] + 1))
+    return np.array([lo[0], lo[1], side]), dims, start, items
+
+
 def _unit(towards: np.ndarray) -> np.ndarray:
     norm = np.hypot(towards[:, 0], towards[:, 1])
     return towards / np.where(norm > 0, norm, 1.0)[:, None]
 
 
 @numba.njit(cache=True)
-def _tangent_neighbours(u, points, unit_before, unit_after, done):
-    """The unsettled points v whose segment to u is tangent at each obstacle-vertex end: both ring
-    neighbours of the vertex lie on one side of the line, up to _TANGENT_TOL (points 0 and 1,
-    start and goal, are free ends). Only such segments can be edges of a shortest path."""
+def _shorter_tangents(u, points, unit_before, unit_after, done, dist, cells):
+    """The unsettled points v whose segment to u is tangent at each obstacle-vertex end (both ring
+    neighbours of the vertex lie on one side of the line, up to _TANGENT_TOL; points 0 and 1,
+    start and goal, are free ends) and would shorten v's path, with the length through u: only
+    such segments can be edges of a shortest path, and only these need a visibility test. A
+    grid cell that lies wholly where the line from corner u splits its neighbours is skipped
+    (at a corner of a buffered arc that is nearly all of them)."""
     n = points.shape[0]
-    out = np.empty(n, dtype=np.int64)
+    near = np.empty(n, dtype=np.int64)
+    through = np.empty(n)
     m = 0
     ux, uy = points[u, 0], points[u, 1]
-    for v in range(n):
-        if v == u or done[v]:
+    geo, dims, start, items = cells
+    half = 0.5 * geo[2]
+    radius = half * 1.5  # > the half-diagonal, so the disc holds the cell and its rounding
+    for c in range(dims[0] * dims[1]):
+        if start[c] == start[c + 1]:
             continue
-        vx, vy = points[v, 0], points[v, 1]
-        if u >= 2 and _split(vx - ux, vy - uy, unit_before[u - 2], unit_after[u - 2]):
-            continue
-        if v >= 2 and _split(ux - vx, uy - vy, unit_before[v - 2], unit_after[v - 2]):
-            continue
-        out[m] = v
-        m += 1
-    return out[:m]
+        if u >= 2:
+            mx = geo[0] + (c % dims[0]) * geo[2] + half - ux
+            my = geo[1] + (c // dims[0]) * geo[2] + half - uy
+            if _disc_split(mx, my, radius, unit_before[u - 2], unit_after[u - 2]):
+                continue
+        for s in range(start[c], start[c + 1]):
+            v = items[s]
+            if v == u or done[v]:
+                continue
+            vx, vy = points[v, 0], points[v, 1]
+            if u >= 2 and _split(vx - ux, vy - uy, unit_before[u - 2], unit_after[u - 2]):
+                continue
+            if v >= 2 and _split(ux - vx, uy - vy, unit_before[v - 2], unit_after[v - 2]):
+                continue
+            lo, hi = min(u, v), max(u, v)  # the same rounding whichever end is settled first
+            d = dist[u] + math.hypot(points[hi, 0] - points[lo, 0], points[hi, 1] - points[lo, 1])
+            if d < dist[v]:
+                near[m] = v
+                through[m] = d
+                m += 1
+    return near[:m], through[:m]
+
+
+@numba.njit(cache=True, inline="always")
+def _disc_split(mx, my, radius, unit_before, unit_after):
+    """Whether every direction into the disc of `radius` round (mx, my) (relative to a corner)
+    certainly splits the corner's ring neighbours (`_split`): each side is linear in the
+    direction with a unit normal, so it moves by at most `radius` across the disc, and the
+    tolerance, at most _TANGENT_TOL · (|mx| + |my| + 2 radius), is doubled against rounding."""
+    tol = 2 * _TANGENT_TOL * (abs(mx) + abs(my) + 2 * radius) + 1e-300
+    side_before = mx * unit_before[1] - my * unit_before[0]
+    side_after = mx * unit_after[1] - my * unit_after[0]
+    reach = radius + tol
+    return (side_before > reach and side_after < -reach) or (
+        side_before < -reach and side_after > reach
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -327,19 +380,27 @@ def _outline_grid(free: BaseGeometry) -> tuple:
 
 
 @numba.njit(cache=True)
-def _crossing(ends, seg, grid):
-    """For each segment, whether it certainly crosses an outline edge properly (each end of either
-    segment strictly on one side of the other's line, by more than the rounding of the
-    orientation test could explain): it then leaves the free region. False is no verdict."""
-    out = np.zeros(ends.shape[0], dtype=np.bool_)
+def _visibility(u, near, points, before, after, unit_before, unit_after, seg, grid):
+    """For each segment from point u to a point of `near`, the verdict of the outline edges in
+    the grid cells it spans: -1 if it certainly crosses an edge properly (it leaves the free
+    region), 1 if it certainly lies in the free region, 0 if rounding leaves it open. It lies
+    there when it is an outline edge, or when every edge is certainly disjoint from it but for
+    the two ring edges at a corner end, and it leaves each corner end on the free side: then
+    all of it is in the one face of the outline's complement its ends open onto, the free one."""
+    out = np.zeros(near.shape[0], dtype=np.int8)
     geo, dims, start, items = grid[0], grid[1], grid[2], grid[3]
     x0, y0, h = geo[0], geo[1], geo[2]
-    for k in range(ends.shape[0]):
-        ax, ay, bx, by = ends[k, 0, 0], ends[k, 0, 1], ends[k, 1, 0], ends[k, 1, 1]
+    ax, ay = points[u, 0], points[u, 1]
+    for k in range(near.shape[0]):
+        v = near[k]
+        bx, by = points[v, 0], points[v, 1]
+        free = _leaves_free(u, bx - ax, by - ay, unit_before, unit_after) and _leaves_free(
+            v, ax - bx, ay - by, unit_before, unit_after
+        )
         # Walk the grid columns the segment spans; in each, the rows its y range there spans.
         lox, hix = min(ax, bx), max(ax, bx)
         ilo, ihi = axis_range(lox, hix, x0, h, dims[0])
-        found = False
+        crossed = edge = False
         for i in range(ilo, ihi + 1):
             cx0 = max(x0 + i * h, lox)
             cx1 = min(x0 + (i + 1) * h, hix)
@@ -353,15 +414,60 @@ def _crossing(ends, seg, grid):
                 c = j * dims[0] + i
                 for s in range(start[c], start[c + 1]):
                     e = items[s]
-                    if _proper(ax, ay, bx, by, seg[e, AX], seg[e, AY], seg[e, BX], seg[e, BY]):
-                        found = True
+                    cx, cy, dx, dy = seg[e, AX], seg[e, AY], seg[e, BX], seg[e, BY]
+                    if _proper(ax, ay, bx, by, cx, cy, dx, dy):
+                        crossed = True
                         break
-                if found:
+                    if (cx == ax and cy == ay and dx == bx and dy == by) or (
+                        cx == bx and cy == by and dx == ax and dy == ay
+                    ):
+                        edge = True  # the outline's own edge: on the free region's boundary
+                    elif free:
+                        free = _apart(u, v, ax, ay, bx, by, cx, cy, dx, dy, before, after)
+                if crossed:
                     break
-            if found:
+            if crossed:
                 break
-        out[k] = found
+        out[k] = -1 if crossed else (1 if free or edge else 0)
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _leaves_free(w, dx, dy, unit_before, unit_after):
+    """Whether the direction (dx, dy) from point w certainly leaves it outside the obstacle: a
+    start or goal is a free end (the outline test decides); at a corner the direction lies, by
+    more than rounding, outside the wedge (below 180°) between its two ring edges."""
+    if w < 2:
+        return True
+    pb, pa = unit_before[w - 2], unit_after[w - 2]
+    turn = pb[0] * pa[1] - pb[1] * pa[0]
+    if abs(turn) <= 1e-6:  # too flat a corner to tell its wedge
+        return False
+    tol = _TANGENT_TOL * (abs(dx) + abs(dy))
+    side_before = (pb[0] * dy - pb[1] * dx) * np.sign(turn)
+    side_after = (dx * pa[1] - dy * pa[0]) * np.sign(turn)
+    return side_before < -tol or side_after < -tol
+
+
+@numba.njit(cache=True, inline="always")
+def _apart(u, v, ax, ay, bx, by, cx, cy, dx, dy, before, after):
+    """Whether outline edge c–d certainly meets segment a–b (from point u to point v) nowhere but
+    at an end: one of them lies strictly on one side of the other's line, or the edge is a ring
+    edge of the corner it starts or ends at (the wedge test covers those)."""
+    for w, wx, wy in ((u, ax, ay), (v, bx, by)):
+        if (cx == wx and cy == wy) or (dx == wx and dy == wy):
+            if w < 2:
+                return False
+            ox, oy = (dx, dy) if cx == wx and cy == wy else (cx, cy)
+            ring = before[w - 2], after[w - 2]
+            return (ox == ring[0][0] and oy == ring[0][1]) or (
+                ox == ring[1][0] and oy == ring[1][1]
+            )
+    c = _orient(ax, ay, bx, by, cx, cy)
+    if c != 0 and c == _orient(ax, ay, bx, by, dx, dy):
+        return True
+    a = _orient(cx, cy, dx, dy, ax, ay)
+    return a != 0 and a == _orient(cx, cy, dx, dy, bx, by)
 
 
 @numba.njit(cache=True, inline="always")

@@ -1,0 +1,100 @@
+"""The reference optimum's cost (navopt.geometry.optimum.shortest_path), and its lengths, so a
+faster search can be checked to give the same optima.
+
+    python benchmarks/reference_speed.py                        # env1-3, maze, 3 depot pairs
+    python benchmarks/reference_speed.py --scenario wh.json     # and a scenario of your own
+    python benchmarks/reference_speed.py --save before.json     # record the lengths
+    python benchmarks/reference_speed.py --check before.json    # exit 1 unless equal to 1e-9
+
+Each scenario's optimum is computed from its start at each clearance of --clearances (a
+clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
+emptied first, so each time (wall and CPU) is one cold call: the free region, its corners and
+outline grid, then the A* search. The depot pairs are benchmarks/real_maps.py's (navigation2's
+depot, seed 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from navopt.geometry import optimum
+from navopt.scenario import Scenario
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from real_maps import DATA, pairs  # noqa: E402
+
+SCENARIOS = HERE.parent / "scenarios"
+
+
+def scenarios(extra: list[Path]) -> list[Scenario]:
+    found = [Scenario.load(SCENARIOS / f"{name}.json") for name in ("env1", "env2", "env3", "maze")]
+    depot = pairs(DATA / "depot.yaml", 3, np.random.default_rng(0), None)
+    found += [Scenario.from_dict(spec) for spec in depot]
+    return found + [Scenario.load(path) for path in extra]
+
+
+def cold_length(scenario: Scenario, clearance: float) -> tuple[float | None, float, float]:
+    """The optimum's length (None where there is none) and the wall and CPU seconds one uncached
+    call took (the CPU time is what a busy machine does not inflate)."""
+    optimum._solve.cache_clear()
+    optimum._region.cache_clear()
+    wall, cpu = time.perf_counter(), time.process_time()
+    try:
+        length = optimum.shortest_path(scenario, clearance, arrival=scenario.tolerance).length
+    except ValueError:
+        length = None
+    return length, time.perf_counter() - wall, time.process_time() - cpu
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", type=Path, action="append", default=[])
+    parser.add_argument("--clearances", default="0,0.1,0.3,0.49")
+    parser.add_argument("--save", type=Path, help="write the lengths here")
+    parser.add_argument("--check", type=Path, help="compare the lengths with this file")
+    args = parser.parse_args()
+    clearances = [float(c) for c in args.clearances.split(",")]
+    print(f"load average at start: {os.getloadavg()[0]:.2f}")
+    cold_length(Scenario.load(SCENARIOS / "env1.json"), 0.1)  # compile the kernels
+    lengths: dict[str, dict[str, float | None]] = {}
+    for scenario in scenarios(args.scenario):
+        row = lengths.setdefault(scenario.name, {})
+        for c in clearances:
+            length, wall, cpu = cold_length(scenario, c)
+            row[repr(c)] = length
+            shown = "none" if length is None else f"{length:.6f}"
+            print(f"{scenario.name:>12}  c={c:<5g} length {shown:>14}  {wall:7.3f} s wall"
+                  f"  {cpu:7.3f} s CPU")  # fmt: skip
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    if args.save is not None:
+        args.save.write_text(json.dumps(lengths, indent=1))
+    if args.check is not None:
+        differ = [
+            (name, c, old, lengths[name][c])
+            for name, row in json.loads(args.check.read_text()).items()
+            for c, old in row.items()
+            if not _same(old, lengths[name][c])
+        ]
+        for name, c, old, new in differ:
+            print(f"DIFFERENT: {name} c={c}: {old} before, {new} now")
+        print("lengths equal to 1e-9" if not differ else f"{len(differ)} lengths differ")
+        sys.exit(1 if differ else 0)
+
+
+def _same(old: float | None, new: float | None) -> bool:
+    if old is None or new is None:
+        return old is new
+    return math.isclose(old, new, rel_tol=0.0, abs_tol=1e-9)
+
+
+if __name__ == "__main__":
+    main()
