@@ -548,16 +548,32 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
     )
-    return (
-        f"{head}\n"
+    lines = [
+        head,
         f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
-        f"mean clearance {m['mean_clearance']:.3f}\n"
+        f"mean clearance {m['mean_clearance']:.3f}",
         f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
-        f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}\n"
+        f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}",
         f"  {doc['iterations']} iterations of a budget of {budget} "
         f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
-        f"{doc['time_s']:.3f} s"
-    )
+        f"{doc['time_s']:.3f} s",
+    ]
+    if (hint := _budget_hint(doc)) is not None:
+        lines.append(hint)
+    return "\n".join(lines)
+
+
+def _budget_hint(doc: dict[str, Any]) -> str | None:
+    """What to raise when a planner failed because its budget ran out (OMPL says "Timeout"
+    then; a default budget of 2,000 iterations is too few for a large map)."""
+    if doc["reached"] and not doc["collision"]:
+        return None
+    iterations = doc["budget"].get("iterations")
+    if iterations is not None and (doc["iterations"] or 0) < iterations:
+        return None  # stopped before its budget: no more of it would help
+    seconds = doc["budget"].get("seconds")
+    more = f"{10 * iterations}" if iterations is not None else f"{10 * seconds:g}s"
+    return f"  the budget ran out before a path was found: give more, e.g. --budget {more}"
 
 
 def _plugin_rows(group: str, kind_of, notes: list[str]) -> list[dict[str, Any]]:

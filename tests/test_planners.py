@@ -310,3 +310,31 @@ def test_algos_says_when_the_ompl_extra_is_missing():
         assert hidden[name]["kind"] == shown[name]["kind"] == "planner"
         assert "NOT INSTALLED: pip install 'navopt[ompl]'" in hidden[name]["description"]
         assert "NOT INSTALLED" not in shown[name]["description"]
+
+
+def _aisles_map(path) -> None:
+    """A MovingAI warehouse of 10 × 2 racks between one-cell aisles (the layout of MovingAI's
+    warehouse-20-40-10-2-1, smaller), where BIT*'s default 2,000 iterations fail for seed 0."""
+    rack_row = "@" + "....." + ".".join(["@" * 10] * 6) + "." * 11 + "@"
+    rows = ["@" * 83] + ["@" + "." * 81 + "@" if r % 3 == 0 else rack_row for r in range(31)]
+    rows.append("@" * 83)
+    path.write_text("type octile\nheight 33\nwidth 83\nmap\n" + "\n".join(rows) + "\n")
+
+
+def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
+    _aisles_map(tmp_path / "aisles.map")
+    spec = tmp_path / "aisles.json"
+    res = _invoke(
+        "import", str(tmp_path / "aisles.map"), "--start", "1.5,-1.5", "--goal", "81.5,-31.5",
+        "--out", str(spec),
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar")
+    assert res.exit_code == 0 and "Timeout, did NOT reach the goal" in res.stdout, res.output
+    assert (
+        "the budget ran out before a path was found: give more, e.g. --budget 20000" in res.stdout
+    )
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "20000")
+    assert "reached the goal collision-free" in res.stdout and "budget ran out" not in res.stdout
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "0.001s")
+    assert "e.g. --budget 0.01s" in res.stdout
