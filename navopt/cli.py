@@ -548,12 +548,21 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
     )
+    # A planner that found nothing returns its start alone: that point has no length or turns,
+    # and its "d_min" is the start's clearance, not a path's.
+    shape = (
+        [
+            f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
+            f"mean clearance {m['mean_clearance']:.3f}",
+            f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
+            f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}",
+        ]
+        if len(doc["path"]) > 1
+        else ["  no path: the planner returned its start alone"]
+    )
     lines = [
         head,
-        f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
-        f"mean clearance {m['mean_clearance']:.3f}",
-        f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
-        f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}",
+        *shape,
         f"  {doc['iterations']} iterations of a budget of {budget} "
         f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
         f"{doc['time_s']:.3f} s",

@@ -338,3 +338,11 @@ def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
     assert "reached the goal collision-free" in res.stdout and "budget ran out" not in res.stdout
     res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "0.001s")
     assert "e.g. --budget 0.01s" in res.stdout
+
+
+def test_a_failed_plan_prints_no_path_not_the_metrics_of_its_start():
+    res = _invoke("plan", ENV2, "--planner", "ompl-bitstar", "--budget", "1")
+    assert res.exit_code == 0 and "did NOT reach the goal" in res.stdout, res.output
+    assert "no path: the planner returned its start alone" in res.stdout
+    assert "d_min" not in res.stdout and "length" not in res.stdout
+    assert "budget ran out" in res.stdout  # the hint still follows
