@@ -99,7 +99,7 @@ COMPARISON_COLUMNS = (
     "d_min_median",
     "mean_clearance_median",
     "angle_over_length_median",
-    "max_turn_median",
+    "max_turn_deg_median",  # degrees, as `navopt plan` prints it
     "cusps_median",
     "query_s",
     "tuning_s",
@@ -220,14 +220,19 @@ def side_by_side(
                     ),
                     **{
                         f"{m}_median": _median(r[f"metric_{m}"] for r in good)
-                        for m in ("d_min", "mean_clearance", "angle_over_length", "max_turn")
+                        for m in ("d_min", "mean_clearance", "angle_over_length")
                     },
+                    "max_turn_deg_median": _degrees(_median(r["metric_max_turn"] for r in good)),
                     "cusps_median": _median(r["metric_cusps"] for r in good),
                     "query_s": query,
                     "tuning_s": _mean(r["time_s"] for r in ok) if kind == "algorithm" else None,
                 }
             )
     return out
+
+
+def _degrees(radians: float | None) -> float | None:
+    return None if radians is None else math.degrees(radians)
 
 
 def length_ratio_at_equal_clearance(result: Mapping[str, Any]) -> float | None:
@@ -361,7 +366,7 @@ def comparison_markdown(
         ]
     lines += [
         "| Scenario | Algorithm / planner | Kind | Runs | Failed | Success | Length ratio "
-        "| Ratio at equal clearance | d_min | Mean clearance | Angle / length | Largest turn "
+        "| Ratio at equal clearance | d_min | Mean clearance | Angle / length | Largest turn (°) "
         "| Cusps | Query (s) | Tuning (s) |",
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
@@ -372,7 +377,7 @@ def comparison_markdown(
             f"| {shown(r['length_ratio_same_clearance_median'], '.3f')} "
             f"| {shown(r['d_min_median'], '.3f')} | {shown(r['mean_clearance_median'], '.3f')} "
             f"| {shown(r['angle_over_length_median'], '.3f')} "
-            f"| {shown(r['max_turn_median'], '.3f')} "
+            f"| {shown(r['max_turn_deg_median'], '.1f')} "
             f"| {shown(r['cusps_median'], '.0f')} | {shown(r['query_s'], '.2e')} "
             f"| {shown(r['tuning_s'], '.3f')} |"
         )
@@ -383,7 +388,7 @@ def comparison_markdown(
         "over the visibility-graph optimum at clearance 0 (Length ratio) and at the path's own "
         "clearance (Ratio at equal clearance), the least distance to an obstacle (d_min), the "
         "mean clearance, the sum of turning angles over length (rad per unit), the largest turn "
-        "(rad) and the number of cusps. Query: the cost of one query, median wall time — for a "
+        "(degrees) and the number of cusps. Query: the cost of one query, median wall time — for a "
         "planner its planning time, for an algorithm one navigation with its best run's tuned "
         f"parameters (timed by the report, {QUERY_REPEATS} repeats, on the machine that wrote "
         "it). Tuning: an algorithm's mean run time, paid once before any number of queries.",

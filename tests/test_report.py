@@ -4,6 +4,7 @@ of a query, and the figures of a study that has only planners."""
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,12 @@ import pytest
 
 from navopt.params import PARAM_NAMES
 from navopt.plot import overlay_figure
-from navopt.report import length_ratio_at_equal_clearance, side_by_side, write_report
+from navopt.report import (
+    comparison_markdown,
+    length_ratio_at_equal_clearance,
+    side_by_side,
+    write_report,
+)
 from navopt.scenario import Scenario
 from navopt.study import StudyDefinition, StudyStore, run_study
 
@@ -80,13 +86,15 @@ def test_compare_counts_successes_and_takes_medians_over_successful_paths():
     assert p["length_ratio_median"] == pytest.approx(1.3)
     assert p["length_ratio_same_clearance_median"] == pytest.approx(1.25)
     assert p["d_min_median"] == pytest.approx(0.1)
-    assert p["max_turn_median"] == pytest.approx(1.0) and p["cusps_median"] == 0.5
+    assert p["max_turn_deg_median"] == pytest.approx(math.degrees(1.0)) and p["cusps_median"] == 0.5
     assert p["query_s"] == pytest.approx(0.2) and p["tuning_s"] is None  # planning time
     assert (a["kind"], a["success_rate"], a["length_ratio_median"]) == ("algorithm", 0.5, 1.1)
     assert a["tuning_s"] == pytest.approx(0.15)
     assert a["query_s"] > 0  # one navigation of the tuned field, timed by the report
     assert none["success_rate"] == 0.0
     assert none["length_ratio_median"] is None and none["d_min_median"] is None
+    table = comparison_markdown(list(side.values()))
+    assert "| Largest turn (°) |" in table and "| 57.3 |" in table  # p's 1 rad, as plan prints it
     fig = overlay_figure(rows, {"env1": scenario}, ["a", "p", "none"])
     legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert any(t.startswith("a: ratio") and t.endswith("(failed)") for t in legend)  # best: run 1
