@@ -384,3 +384,38 @@ def test_import_command_writes_a_loadable_scenario_in_a_real_process(tmp_path):
     done = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and str(bomb) in done.stderr
     assert Scenario.load(out).name == "world"  # the earlier output is still there, untouched
+
+
+@pytest.mark.parametrize(
+    ("image", "make", "says"),
+    [
+        ("gone.png", None, "image: gone.png not found"),
+        ("text.png", "text", "image: cannot read text.png: not an image format Pillow knows"),
+        ("folder", "dir", "image: folder: cannot read file: it is a directory"),
+    ],
+)
+def test_a_bad_ros_image_is_named_once_as_the_yaml_gives_it(tmp_path, image, make, says):
+    """The YAML's path opens the line; the image's is not repeated after it, and no Python
+    object (Pillow's "<_io.BufferedReader name=3>") reaches it."""
+    if make == "text":
+        (tmp_path / image).write_text("not an image")
+    elif make == "dir":
+        (tmp_path / image).mkdir()
+    yaml = tmp_path / "bad.yaml"
+    yaml.write_text(ROS.format(image=image, res=0.1))
+    res = runner.invoke(
+        app,
+        ["import", str(yaml), "--start", "1,1", "--goal", "2,2", "--out", str(tmp_path / "o.json")],
+    )
+    assert res.exit_code == 2, res.output
+    (line,) = res.stderr.strip().splitlines()
+    assert line == f"error: {yaml}: {says}" or line.startswith(f"error: {yaml}: {says}"), line
+    assert line.count(str(tmp_path)) == 1 and "<" not in line
+
+
+def test_a_ros_scenario_is_named_after_its_yaml_file(tmp_path):
+    shutil.copy(MAPS / "room.pgm", tmp_path / "room.pgm")
+    for stem in ("ward_b", "map"):
+        shutil.copy(MAPS / "room.yaml", tmp_path / f"{stem}.yaml")
+        spec = import_map(tmp_path / f"{stem}.yaml", (-0.75, -0.25), (2.75, 0.25))
+        assert spec["name"] == stem

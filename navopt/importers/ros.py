@@ -119,17 +119,18 @@ def read(path: Path, resolution: float | None) -> MapShapes:
 @contextmanager
 def _image(path: Path, image: object) -> Iterator[tuple[Image.Image, str]]:
     """The image beside the YAML, opened but not decoded (Pillow reads only the header), once
-    it is known to be a regular file, within the file size, and within the pixel limits."""
+    it is known to be a regular file, within the file size, and within the pixel limits. Errors
+    name it as the YAML's `image` field gives it: the YAML's own path already says where."""
     if not isinstance(image, str) or not image:
         raise MapError(f"{path}: image: must be a file name, got {shown(image)}")
     file = path.parent / image
-    name = shown_text(str(file))
+    name = shown_text(image)
     if not file.exists():
         raise MapError(f"{path}: image: {name} not found")
     try:
         fd = limits.regular_file(file, MapError)
-    except MapError as exc:
-        raise MapError(f"{path}: image: {exc}") from None
+    except MapError as exc:  # its message starts with the joined path: name the field's instead
+        raise MapError(f"{path}: image: {name}: {str(exc).removeprefix(f'{file}: ')}") from None
     try:
         with os.fdopen(fd, "rb") as stream, warnings.catch_warnings():
             # navopt's own pixel limit (below) is the one that names how to raise it
@@ -138,7 +139,11 @@ def _image(path: Path, image: object) -> Iterator[tuple[Image.Image, str]]:
                 img = Image.open(stream)
             except Image.DecompressionBombError as exc:
                 raise MapError(f"{path}: image: {name}: {_first_line(exc)}") from None
-            except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
+            except UnidentifiedImageError:  # its message names the stream, not the file
+                raise MapError(
+                    f"{path}: image: cannot read {name}: not an image format Pillow knows"
+                ) from None
+            except (OSError, SyntaxError, ValueError) as exc:
                 raise MapError(f"{path}: image: cannot read {name}: {_first_line(exc)}") from None
             with img:
                 size = f"image {name} of {img.width} × {img.height} pixels"
