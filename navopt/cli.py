@@ -657,9 +657,15 @@ def validate(scenario: ScenarioArg):
                 f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
                 f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
                 f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
-                f"start {spec.start} → goal {spec.goal}"
+                f"start ({_shown_numbers(spec.start)}) → goal ({_shown_numbers(spec.goal)})"
             )
         )
+
+
+def _shown_numbers(values) -> str:
+    """Numbers for a person to read, to 12 significant digits: a computed bound such as 604 px ×
+    0.05 m is 30.200000000000003 in binary, shown 30.2. The files keep the exact floats."""
+    return ", ".join(f"{float(v):.12g}" for v in values)
 
 
 def _xy(text: str, option: str) -> tuple[float, float]:
@@ -746,7 +752,7 @@ def import_map(
         typer.echo(
             printable(
                 f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
-                f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
+                f"[{_shown_numbers(scenario['bounds'])}], tolerance {scenario['tolerance']:.4g}, "
                 f"max_steps {scenario['max_steps']}, model {scenario['model']}"
             )
         )

@@ -419,3 +419,18 @@ def test_a_ros_scenario_is_named_after_its_yaml_file(tmp_path):
         shutil.copy(MAPS / "room.yaml", tmp_path / f"{stem}.yaml")
         spec = import_map(tmp_path / f"{stem}.yaml", (-0.75, -0.25), (2.75, 0.25))
         assert spec["name"] == stem
+
+
+def test_the_import_summary_shows_bounds_without_float_noise_and_the_json_keeps_them_exact(
+    tmp_path,
+):
+    depot = Path(__file__).resolve().parent.parent / "benchmarks" / "data" / "depot.yaml"
+    out = tmp_path / "depot.json"
+    res = runner.invoke(
+        app, ["import", str(depot), "--start", "19.2,4.1", "--goal", "2,2", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert "bounds [0, 0, 30.2, 15.35]," in res.stdout and "000000" not in res.stdout
+    assert json.loads(out.read_text())["bounds"][2] == 604 * 0.05 == 30.200000000000003
+    res = runner.invoke(app, ["validate", str(out)])
+    assert "30.2×15.35 workspace" in res.stdout and "start (19.2, 4.1) → goal (2, 2)" in res.stdout
