@@ -14,6 +14,7 @@ import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -391,6 +392,7 @@ def solve(
                 options=options,
                 stop=StopRule(max_evals, stall, max_generations, stall_tol),
                 progress=report,
+                comparing=report and partial(report.stage, REFERENCE_STAGE),
             )
         document = {**result.to_dict(), "scenario_spec": spec.to_dict()}
         _write_run(document, spec, out, plot, as_json, summary=lambda: _summary(result))
@@ -478,7 +480,12 @@ def _progress(label: str):
                 f"best {p.best:.4f}",
             )
 
+        report.stage = lambda text: bar.update(task, description=f"{label} · {text}")
         yield report
+
+
+# What the spinner says while a path is compared with the reference optimum.
+REFERENCE_STAGE = "computing the reference shortest paths"
 
 
 @app.command()
@@ -522,15 +529,19 @@ def plan(
         _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
-        result = run(
-            spec,
-            planner,
-            seed=seed,
-            options=options,
-            clearance=clearance,
-            budget=chosen,
-            simplify=simplify,
-        )
+        with _progress(f"{spec.name} · {planner}") as report:
+            if report is not None:
+                report.stage("planning")
+            result = run(
+                spec,
+                planner,
+                seed=seed,
+                options=options,
+                clearance=clearance,
+                budget=chosen,
+                simplify=simplify,
+                comparing=report and partial(report.stage, REFERENCE_STAGE),
+            )
         document = result.to_dict()
         _write_run(document, spec, out, plot, as_json, summary=lambda: _plan_summary(document))
 

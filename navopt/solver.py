@@ -286,8 +286,11 @@ def solve(
     options: dict[str, Any] | None = None,
     stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
+    comparing: Callable[[], None] | None = None,
 ) -> SolveResult:
     """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`.
+    `comparing` is called when the optimisation is done, before the best path is compared with
+    the reference optimum (seconds on a large map: a progress display can say so).
 
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
@@ -305,6 +308,8 @@ def solve(
     best = int(np.argmin(usable if np.isfinite(usable).any() else chosen.fitness))
     params = FieldParams.from_array(X[best])
     path = chosen.path(best)
+    if comparing is not None:
+        comparing()
     verdict = judge(run.scenario, path.points, metrics=chosen.metrics_of(best))
     return SolveResult(
         **run.record(),

@@ -346,3 +346,44 @@ def test_a_failed_plan_prints_no_path_not_the_metrics_of_its_start():
     assert "no path: the planner returned its start alone" in res.stdout
     assert "d_min" not in res.stdout and "length" not in res.stdout
     assert "budget ran out" in res.stdout  # the hint still follows
+
+
+def test_plan_on_a_terminal_labels_the_reference_and_clears_its_spinner(tmp_path):
+    """stderr on a pseudo-terminal (the spinner shows only there), stdout on a pipe: the
+    spinner names the planning, then the reference (a second on the depot), then clears its
+    line; stdout holds the summary alone."""
+    import os
+    import pty
+
+    depot = SCENARIO_DIR.parent / "benchmarks" / "data" / "depot.yaml"
+    spec = tmp_path / "depot.json"
+    res = _invoke(
+        "import", str(depot), "--start", "19.2,4.1", "--goal", "1.24,0.3", "--out", str(spec)
+    )
+    assert res.exit_code == 0, res.output
+    master, slave = pty.openpty()
+    done = subprocess.run(
+        ["navopt", "plan", str(spec), "--planner", "ompl-rrtconnect", "--clearance", "0.05"],
+        stdout=subprocess.PIPE,
+        stderr=slave,
+        timeout=300,
+    )
+    os.close(slave)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal closed: all of it read
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    assert done.returncode == 0
+    err = shown.decode()
+    assert "depot · ompl-rrtconnect · planning" in err
+    assert "depot · ompl-rrtconnect · computing the reference shortest paths" in err
+    assert err.endswith("\x1b[2K")  # the spinner's line erased at the end
+    out = done.stdout.decode()
+    assert out.startswith("depot · ompl-rrtconnect · seed 0:") and "\x1b" not in out
+    assert len(out.splitlines()) == 4

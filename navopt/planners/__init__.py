@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any, Protocol
@@ -150,10 +151,13 @@ def plan(
     clearance: float = 0.0,
     budget: Budget | None = None,
     simplify: bool = False,
+    comparing: Callable[[], None] | None = None,
 ) -> PlanResult:
     """Plan from start to goal with the planner plugin `name`, keeping `clearance` from every
-    obstacle. Raises ScenarioError for a bad scenario, PluginError for an unknown or broken
-    planner or options it rejects, PlannerError for a planner that cannot run or a bad budget."""
+    obstacle; `comparing` is called when the planner is done, before its path is compared with
+    the reference optimum. Raises ScenarioError for a bad scenario, PluginError for an unknown
+    or broken planner or options it rejects, PlannerError for a planner that cannot run or a
+    bad budget."""
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(scenario)
     if not (math.isfinite(clearance) and clearance >= 0):
@@ -169,6 +173,8 @@ def plan(
     )
     elapsed = time.perf_counter() - started
     points = np.asarray(planned.points, dtype=float).reshape(-1, 2)
+    if comparing is not None:
+        comparing()
     verdict = judge(scenario, points)
     return PlanResult(
         scenario=scenario.name,
