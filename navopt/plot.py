@@ -30,8 +30,10 @@ import shapely.ops
 from matplotlib.axes import Axes
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
 from matplotlib.patches import Circle, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
+from matplotlib.textpath import TextToPath
 from matplotlib.ticker import FormatStrFormatter
 
 from navopt.evaluation.judge import judge
@@ -367,20 +369,44 @@ def draw_path(
     return s
 
 
+LEGEND_FONT_SIZE = 8.5
+# A legend column's width beyond its widest label (handle, pad to the text, spacing), in font
+# sizes: matplotlib's defaults 2.0 + 0.8 + 2.0, rounded up.
+_LEGEND_COLUMN_EXTRA = 5.0
+
+
 def _legend_below(ax: Axes, *, ncol: int = 2, title: str | None = None) -> None:
-    """The legend of `ax` under it, outside the axes so it never covers the workspace. It belongs
-    to the axes' (sub)figure, so give each workspace panel a subfigure of its own."""
+    """The legend of `ax` under it, outside the axes so it never covers the workspace, in at
+    most `ncol` columns: fewer when long labels (a planner's path and what happened) would
+    reach past the sides of the figure. It belongs to the axes' (sub)figure, so give each
+    workspace panel a subfigure of its own."""
     handles, labels = ax.get_legend_handles_labels()
+    width = ax.figure.bbox.width * 72 / ax.figure.dpi  # points
     ax.figure.legend(
         handles,
         labels,
         loc="outside lower center",
-        ncol=ncol,
-        fontsize=8.5,
+        ncol=_columns_that_fit(labels, ncol, width),
+        fontsize=LEGEND_FONT_SIZE,
         title=title,
         title_fontsize=8.5,
         frameon=False,
     )
+
+
+def _columns_that_fit(labels: Sequence[str], ncol: int, width: float) -> int:
+    """The most columns, up to `ncol`, in which `labels` (filled column by column, as
+    matplotlib does) fit side by side within `width` points."""
+    font = FontProperties(size=LEGEND_FONT_SIZE)
+    sizes = [
+        TextToPath().get_text_width_height_descent(t, font, ismath="$" in t)[0] for t in labels
+    ]
+    for n in range(ncol, 1, -1):
+        rows = math.ceil(len(sizes) / n)
+        columns = [max(sizes[k * rows : (k + 1) * rows], default=0.0) for k in range(n)]
+        if sum(columns) + n * _LEGEND_COLUMN_EXTRA * LEGEND_FONT_SIZE <= width:
+            return n
+    return 1
 
 
 def _path_panel(

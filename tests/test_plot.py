@@ -520,3 +520,26 @@ def test_a_study_figures_title_fits_its_figure(env2):
         canvas.draw()
         box = fig._suptitle.get_window_extent(canvas.get_renderer())
         assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox.width)
+
+
+@pytest.mark.parametrize("planner", ["ompl-rrtconnect", "ompl-prmstar"])
+def test_a_planned_paths_legend_and_title_fit_the_figure(env2, planner):
+    """`navopt plan --plot`: a planner's long path label ("OMPL-RRTCONNECT path: reached the goal
+    in 7 steps, collision-free") once put two legend columns past both sides of the figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from navopt.planners import Budget, plan
+
+    result = plan(env2, planner, clearance=0.5, budget=Budget(iterations=300)).to_dict()
+    fig = plot.result_figure(result, env2)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    (legend,) = fig.legends
+    boxes = [legend.get_window_extent(renderer)] + [
+        a.title.get_window_extent(renderer) for a in fig.axes
+    ]
+    for box in boxes:
+        assert box.x0 >= 0 and box.x1 <= fig.bbox.width, (box, fig.bbox.width)
+        assert box.y0 >= 0 and box.y1 <= fig.bbox.height, (box, fig.bbox.height)
+    assert any("path: reached the goal" in t.get_text() for t in legend.get_texts())
