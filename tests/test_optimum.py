@@ -666,3 +666,22 @@ def test_the_outline_verdicts_agree_with_shapely(path, c):
         )
         certain, tested = certain + sure.sum(), tested + len(near)
     assert certain > 0.8 * tested  # most verdicts are certain, so this tests something
+
+
+def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkeypatch):
+    """A planner that found nothing returns its start: its "d_min" is the start's clearance,
+    not a path's, so only the clearance-0 optimum is given (and only that one is searched)."""
+    s = Scenario.load(SCENARIOS / "env2.json")
+    asked = []
+    real = shortest_path
+
+    def counted(scenario, clearance=0.0, start=None, *, arrival=0.0):
+        asked.append(clearance)
+        return real(scenario, clearance, start, arrival=arrival)
+
+    monkeypatch.setattr("navopt.geometry.optimum.shortest_path", counted)
+    out = against_optimum(s, np.array([s.start]), 1.5, arrived=False)
+    assert asked == [0.0] and out["optimal_length"] == pytest.approx(51.63408885778715)
+    assert out["optimal_length_same_clearance"] is None and out["reference_clearance"] is None
+    moved = against_optimum(s, np.array([s.start, (3.0, 2.5)]), 1.5, arrived=False)
+    assert moved["reference_clearance"] is not None  # a real path that failed keeps its own

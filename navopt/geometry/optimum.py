@@ -506,9 +506,10 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
 
     The ratios are None unless the path `arrived` (reached the goal without a collision): a
     failed path is not "close to the optimum". Other entries are None where they do not apply:
-    a colliding path has no own clearance, and where no reference path exists (the goal is
-    walled off, or the clearance closes every passage, or the start is the goal) there is
-    nothing to compare with. The reference never fails a run."""
+    a colliding path has no own clearance, nor has a "path" that is its start alone (a planner
+    that found none), and where no reference path exists (the goal is walled off, or the
+    clearance closes every passage, or the start is the goal) there is nothing to compare with.
+    The reference never fails a run."""
     points = np.asarray(points, dtype=float)
     length = float(np.hypot(*np.diff(points, axis=0).T).sum())
     out = dict.fromkeys(
@@ -537,7 +538,10 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
     )
     c = min(d_min, walls) / INFLATION * (1 - _MARGIN)
     arrival = scenario.tolerance
-    same = _reference(scenario, c, arrival=arrival) if c > 0 else None
+    # A planner that found nothing returns its start alone: a point keeps no clearance of its
+    # own, and on a large map that reference is the most expensive search of all.
+    has_path = arrived or len(points) > 1
+    same = _reference(scenario, c, arrival=arrival) if c > 0 and has_path else None
     if same is not None:
         out.update(
             reference_clearance=c,
