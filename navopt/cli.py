@@ -14,6 +14,7 @@ import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -391,6 +392,7 @@ def solve(
                 options=options,
                 stop=StopRule(max_evals, stall, max_generations, stall_tol),
                 progress=report,
+                comparing=report and partial(report.stage, REFERENCE_STAGE),
             )
         document = {**result.to_dict(), "scenario_spec": spec.to_dict()}
         _write_run(document, spec, out, plot, as_json, summary=lambda: _summary(result))
@@ -478,7 +480,12 @@ def _progress(label: str):
                 f"best {p.best:.4f}",
             )
 
+        report.stage = lambda text: bar.update(task, description=f"{label} · {text}")
         yield report
+
+
+# What the spinner says while a path is compared with the reference optimum.
+REFERENCE_STAGE = "computing the reference shortest paths"
 
 
 @app.command()
@@ -522,15 +529,19 @@ def plan(
         _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
-        result = run(
-            spec,
-            planner,
-            seed=seed,
-            options=options,
-            clearance=clearance,
-            budget=chosen,
-            simplify=simplify,
-        )
+        with _progress(f"{spec.name} · {planner}") as report:
+            if report is not None:
+                report.stage("planning")
+            result = run(
+                spec,
+                planner,
+                seed=seed,
+                options=options,
+                clearance=clearance,
+                budget=chosen,
+                simplify=simplify,
+                comparing=report and partial(report.stage, REFERENCE_STAGE),
+            )
         document = result.to_dict()
         _write_run(document, spec, out, plot, as_json, summary=lambda: _plan_summary(document))
 
@@ -548,16 +559,41 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
     )
-    return (
-        f"{head}\n"
-        f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
-        f"mean clearance {m['mean_clearance']:.3f}\n"
-        f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
-        f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}\n"
+    # A planner that found nothing returns its start alone: that point has no length or turns,
+    # and its "d_min" is the start's clearance, not a path's.
+    shape = (
+        [
+            f"  length {m['length']:.2f} ({versus})   d_min {m['d_min']:.3f}   "
+            f"mean clearance {m['mean_clearance']:.3f}",
+            f"  angle over length {m['angle_over_length']:.4f} rad per unit   largest turn "
+            f"{math.degrees(m['max_turn']):.1f}°   cusps {m['cusps']}",
+        ]
+        if len(doc["path"]) > 1
+        else ["  no path: the planner returned its start alone"]
+    )
+    lines = [
+        head,
+        *shape,
         f"  {doc['iterations']} iterations of a budget of {budget} "
         f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
-        f"{doc['time_s']:.3f} s"
-    )
+        f"{doc['time_s']:.3f} s",
+    ]
+    if (hint := _budget_hint(doc)) is not None:
+        lines.append(hint)
+    return "\n".join(lines)
+
+
+def _budget_hint(doc: dict[str, Any]) -> str | None:
+    """What to raise when a planner failed because its budget ran out (OMPL says "Timeout"
+    then; a default budget of 2,000 iterations is too few for a large map)."""
+    if doc["reached"] and not doc["collision"]:
+        return None
+    iterations = doc["budget"].get("iterations")
+    if iterations is not None and (doc["iterations"] or 0) < iterations:
+        return None  # stopped before its budget: no more of it would help
+    seconds = doc["budget"].get("seconds")
+    more = f"{10 * iterations}" if iterations is not None else f"{10 * seconds:g}s"
+    return f"  the budget ran out before a path was found: give more, e.g. --budget {more}"
 
 
 def _plugin_rows(group: str, kind_of, notes: list[str]) -> list[dict[str, Any]]:
@@ -632,9 +668,15 @@ def validate(scenario: ScenarioArg):
                 f"{scenario}: ok — {spec.name}: {len(spec.obstacles)} obstacles, "
                 f"{spec.edges.count} edges, {xmax - xmin:g}×{ymax - ymin:g} workspace, "
                 f"free area {spec.free_area:.1f} ({100 * spec.free_area / total:.1f}%), "
-                f"start {spec.start} → goal {spec.goal}"
+                f"start ({_shown_numbers(spec.start)}) → goal ({_shown_numbers(spec.goal)})"
             )
         )
+
+
+def _shown_numbers(values) -> str:
+    """Numbers for a person to read, to 12 significant digits: a computed bound such as 604 px ×
+    0.05 m is 30.200000000000003 in binary, shown 30.2. The files keep the exact floats."""
+    return ", ".join(f"{float(v):.12g}" for v in values)
 
 
 def _xy(text: str, option: str) -> tuple[float, float]:
@@ -728,7 +770,7 @@ def import_map(
         typer.echo(
             printable(
                 f"{out}: {scenario['name']}: {len(scenario['obstacles'])} obstacles, bounds "
-                f"{scenario['bounds']}, tolerance {scenario['tolerance']:.4g}, "
+                f"[{_shown_numbers(scenario['bounds'])}], tolerance {scenario['tolerance']:.4g}, "
                 f"max_steps {scenario['max_steps']}, model {scenario['model']}"
             )
         )

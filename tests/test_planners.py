@@ -310,3 +310,80 @@ def test_algos_says_when_the_ompl_extra_is_missing():
         assert hidden[name]["kind"] == shown[name]["kind"] == "planner"
         assert "NOT INSTALLED: pip install 'navopt[ompl]'" in hidden[name]["description"]
         assert "NOT INSTALLED" not in shown[name]["description"]
+
+
+def _aisles_map(path) -> None:
+    """A MovingAI warehouse of 10 × 2 racks between one-cell aisles (the layout of MovingAI's
+    warehouse-20-40-10-2-1, smaller), where BIT*'s default 2,000 iterations fail for seed 0."""
+    rack_row = "@" + "....." + ".".join(["@" * 10] * 6) + "." * 11 + "@"
+    rows = ["@" * 83] + ["@" + "." * 81 + "@" if r % 3 == 0 else rack_row for r in range(31)]
+    rows.append("@" * 83)
+    path.write_text("type octile\nheight 33\nwidth 83\nmap\n" + "\n".join(rows) + "\n")
+
+
+def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
+    _aisles_map(tmp_path / "aisles.map")
+    spec = tmp_path / "aisles.json"
+    res = _invoke(
+        "import", str(tmp_path / "aisles.map"), "--start", "1.5,-1.5", "--goal", "81.5,-31.5",
+        "--out", str(spec),
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar")
+    assert res.exit_code == 0 and "Timeout, did NOT reach the goal" in res.stdout, res.output
+    assert (
+        "the budget ran out before a path was found: give more, e.g. --budget 20000" in res.stdout
+    )
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "20000")
+    assert "reached the goal collision-free" in res.stdout and "budget ran out" not in res.stdout
+    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "0.001s")
+    assert "e.g. --budget 0.01s" in res.stdout
+
+
+def test_a_failed_plan_prints_no_path_not_the_metrics_of_its_start():
+    res = _invoke("plan", ENV2, "--planner", "ompl-bitstar", "--budget", "1")
+    assert res.exit_code == 0 and "did NOT reach the goal" in res.stdout, res.output
+    assert "no path: the planner returned its start alone" in res.stdout
+    assert "d_min" not in res.stdout and "length" not in res.stdout
+    assert "budget ran out" in res.stdout  # the hint still follows
+
+
+def test_plan_on_a_terminal_labels_the_reference_and_clears_its_spinner(tmp_path):
+    """stderr on a pseudo-terminal (the spinner shows only there), stdout on a pipe: the
+    spinner names the planning, then the reference (a second on the depot), then clears its
+    line; stdout holds the summary alone."""
+    import os
+    import pty
+
+    depot = SCENARIO_DIR.parent / "benchmarks" / "data" / "depot.yaml"
+    spec = tmp_path / "depot.json"
+    res = _invoke(
+        "import", str(depot), "--start", "19.2,4.1", "--goal", "1.24,0.3", "--out", str(spec)
+    )
+    assert res.exit_code == 0, res.output
+    master, slave = pty.openpty()
+    done = subprocess.run(
+        ["navopt", "plan", str(spec), "--planner", "ompl-rrtconnect", "--clearance", "0.05"],
+        stdout=subprocess.PIPE,
+        stderr=slave,
+        timeout=300,
+    )
+    os.close(slave)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal closed: all of it read
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    assert done.returncode == 0
+    err = shown.decode()
+    assert "depot · ompl-rrtconnect · planning" in err
+    assert "depot · ompl-rrtconnect · computing the reference shortest paths" in err
+    assert err.endswith("\x1b[2K")  # the spinner's line erased at the end
+    out = done.stdout.decode()
+    assert out.startswith("depot · ompl-rrtconnect · seed 0:") and "\x1b" not in out
+    assert len(out.splitlines()) == 4
