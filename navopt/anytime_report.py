@@ -37,6 +37,7 @@ from navopt.scenario import Scenario
 from navopt.study.store import StudyError, StudyStore
 
 BUDGETS = (100, 1_000, 10_000)
+FITNESS = "fitness (eq. 12)"  # what a Profile's `best` measures, unless told otherwise
 # Targets f_best + Δ·|f_best|: Δ from 1e-4 to 1, three per decade (13 targets per instance).
 DELTAS = tuple(float(d) for d in np.logspace(-4, 0, 13))
 ALPHA = 0.05  # significance level of the Nemenyi post-hoc test drawn in the CD figure
@@ -366,9 +367,11 @@ def ecdf_figure(
     targets: Mapping[str, Sequence[float]],
     *,
     deltas: Sequence[float] = DELTAS,
+    measure: str = FITNESS,
 ) -> Figure:
     """The ECDF of (run, target) pairs reached against evaluations (log scale), one line per
-    algorithm: pooled over the scenarios in the first panel, then one panel per scenario."""
+    algorithm: pooled over the scenarios in the first panel, then one panel per scenario;
+    `measure` names what the profiles' `best` is."""
     grid = evaluation_grid(profiles)
     algorithms = _names(profiles, "algorithm")
     scenarios = [s for s in _names(profiles, "scenario") if s in targets]
@@ -409,7 +412,7 @@ def ecdf_figure(
     fig.suptitle(
         f"Runs reaching fixed targets: {len(deltas)} targets per scenario, "
         f"f_best + Δ·|f_best| for Δ log-spaced from {min(deltas):g} to {max(deltas):g};\n"
-        "f_best = the least fitness (eq. 12) any stored run found on that scenario; "
+        f"f_best = the least {measure} any stored run found on that scenario; "
         "an improvement counts at the end of its generation"
     )
     return fig
@@ -577,27 +580,50 @@ def write_anytime(
         study = db.study
         scenarios = db.scenarios()
         rows = db.rows(with_result=True)
-    order = {name: k for k, name in enumerate([*scenarios, *study["algorithms"]])}
     try:
         found = runtime_profile(rows)
     except StudyError as exc:
         raise StudyError(f"{store}: {exc}") from None
-    profiles = sorted(
-        found,
-        key=lambda p: (order.get(p.scenario, 0), order.get(p.algorithm, 0), p.run),
-    )  # the study's order of scenarios and algorithms, as the report keeps it
-    if not profiles:
+    if not found:
         raise StudyError(
             f"{store}: no run to analyse (none of its single-objective algorithm runs is stored "
             "ok with a convergence history)"
         )
+    profiles = in_study_order(found, [*scenarios, *study["algorithms"]])
+    return write_profiles(
+        Path(store).name, profiles, rows, scenarios, out_dir, budgets=budgets, ioh=ioh, dpi=dpi
+    )
+
+
+def in_study_order(profiles: Iterable[Profile], names: Sequence[str]) -> list[Profile]:
+    """`profiles` in the study's order of scenarios and algorithms (`names`), as reports keep it."""
+    order = {name: k for k, name in enumerate(names)}
+    return sorted(
+        profiles, key=lambda p: (order.get(p.scenario, 0), order.get(p.algorithm, 0), p.run)
+    )
+
+
+def write_profiles(
+    title: str,
+    profiles: Sequence[Profile],
+    rows: Sequence[Mapping[str, Any]],
+    scenarios: Mapping[str, Scenario],
+    out_dir: str | os.PathLike,
+    *,
+    budgets: Sequence[int] = BUDGETS,
+    ioh: bool = False,
+    dpi: int = 110,
+    measure: str = FITNESS,
+) -> AnytimeReport:
+    """`write_anytime`'s files for `profiles` (not empty) of the stored `rows`, whose `best`
+    is `measure` (lower is better)."""
     budgets = sorted(set(budgets))
     known = best_known(profiles)
     goals = targets(profiles, f_best=known)
     cells = fixed_budget(profiles, budgets)
     rankings = [friedman(profiles, b) for b in budgets]
     tested = [r for r in rankings if r.tested]
-    figures = {"ecdf.png": ecdf_figure(profiles, goals)}
+    figures = {"ecdf.png": ecdf_figure(profiles, goals, measure=measure)}
     if tested:
         figures["cd.png"] = cd_figure(tested[-1])
 
@@ -607,10 +633,10 @@ def write_anytime(
     if ioh:  # first: when the step most likely to fail fails, no other file is written
         files["ioh"] = out / "ioh"
         with atomic_dir(files["ioh"]) as tmp:
-            export_ioh(profiles, scenarios, tmp, study_name=Path(store).name)
+            export_ioh(profiles, scenarios, tmp, study_name=title)
     texts = {
         "fixed_budget.md": anytime_markdown(
-            Path(store).name, profiles, rows, known, goals, cells, rankings, budgets
+            title, profiles, rows, known, goals, cells, rankings, budgets, measure=measure
         ),
         "fixed_budget.csv": fixed_budget_csv(cells),
         "anytime.csv": tidy_csv(profiles),
@@ -635,6 +661,7 @@ def anytime_markdown(
     cells: Sequence[Mapping[str, Any]],
     rankings: Sequence[Ranking],
     budgets: Sequence[int],
+    measure: str = FITNESS,
 ) -> str:
     """fixed_budget.md: what was analysed, the fixed-budget table, the across-scenario ranks."""
     tested = [r for r in rankings if r.tested]
@@ -651,8 +678,8 @@ def anytime_markdown(
         "## Best so far at fixed budgets",
         "",
         fixed_budget_markdown(cells, budgets),
-        "Each cell: the median [first, third quartile] of the best-so-far fitness (eq. 12, "
-        "lower is better) after that many evaluations, over the runs that got that far (n of "
+        f"Each cell: the median [first, third quartile] of the best-so-far {measure} (lower "
+        "is better) after that many evaluations, over the runs that got that far (n of "
         "N runs); – where none did. A run that stopped earlier (its stop rule, or `default`'s "
         "one evaluation) keeps its final best at every larger budget; a run is not counted at "
         "a budget before its first generation ended. An improvement counts at the end of the "
@@ -680,7 +707,7 @@ def anytime_markdown(
         "## Targets of ecdf.png",
         "",
         f"Per scenario f_best + Δ·|f_best| for {len(DELTAS)} values of Δ log-spaced from "
-        f"{DELTAS[0]:g} to {DELTAS[-1]:g}; f_best is the least fitness any stored run found.",
+        f"{DELTAS[0]:g} to {DELTAS[-1]:g}; f_best is the least {measure} any stored run found.",
         "",
         "| Scenario | f_best | Targets |",
         "|---|---:|---|",

@@ -1073,6 +1073,63 @@ def anytime(
         typer.echo(f"written: {', '.join(sorted(report.files))} in {out}")
 
 
+@app.command()
+def bench(
+    suite: Annotated[
+        str, typer.Argument(help="Suite: a shipped name (paper, traps, maps, ...) or a file.")
+    ],
+    algo: Annotated[
+        list[str] | None,
+        typer.Option(help="Algorithm (repeatable).", autocompletion=_complete_algorithm),
+    ] = None,
+    runs: Annotated[int, typer.Option(min=1, help="Runs per instance and algorithm.")] = 5,
+    budget: Annotated[int, typer.Option(min=1, help="Evaluations per run.")] = 1000,
+    store: Annotated[Path, typer.Option(help="SQLite store; rerun to resume.")] = Path("bench.db"),
+    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("bench"),
+    workers: Annotated[int | None, typer.Option(min=1, help="Local processes.")] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
+    ] = None,
+    budgets: Annotated[
+        str | None,
+        typer.Option(help="Evaluations of the fixed-budget tables (default: 100, 1000, ..., B)."),
+    ] = None,
+):
+    """Run a benchmark suite (every instance x algorithm x run, stored as they finish), then
+    its anytime report (docs/bench.md)."""
+    with _reported():
+        from navopt.bench import load_suite, run_bench, write_bench_report
+        from navopt.bench.run import MAX_BUDGET, default_budgets
+
+        _at_most(runs, MAX_RUNS, "--runs")
+        _at_most(workers, MAX_WORKERS, "--workers")
+        _at_most(budget, MAX_BUDGET, "--budget")
+        if not algo:
+            raise UsageProblem("give at least one --algo")
+        chosen = _budgets(budgets) if budgets else default_budgets(budget)
+        loaded = load_suite(suite)
+        _not_inputs(
+            [("SUITE", loaded.source)],
+            [("--store", store), ("--out", out), *_in_dir(out, ("bench.md",), "--out")],
+        )
+        _output_file(store, "--store")
+        _output_dir(out, "--out")
+        with _study_progress() as report:
+            outcome = run_bench(
+                loaded, algo, runs, budget, store, workers=workers, scheduler=scheduler,
+                progress=report,
+            )  # fmt: skip
+        with _writing("--out"):
+            reports = write_bench_report(store, out, budgets=chosen, suite=loaded)
+        typer.echo(printable(outcome.summary()))
+        for part, report in reports.items():
+            for r in report.rankings:
+                said = f"Friedman p = {r.p_value:.3g}; " if r.tested else ""
+                ranks = f"average ranks {r.ranks_text()}" if r.average_ranks else r.note
+                typer.echo(printable(f"  {part}, {r.budget:,} evaluations: {said}{ranks}"))
+        typer.echo(printable(f"report: {out / 'bench.md'}"))
+
+
 TunedArg = Annotated[Path, typer.Argument(help="A tuned field from `navopt tune --out`.")]
 PairsOption = Annotated[
     Path | None,

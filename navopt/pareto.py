@@ -29,7 +29,6 @@ from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
-from pymoo.indicators.hv import HV
 from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
 from navopt.algorithms.termination import StopRule
@@ -39,6 +38,7 @@ from navopt.params import FieldParams
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import Progress, RunRecord, optimise
+from navopt.study.hypervolume import normalised_hypervolume
 
 PARETO_STOP = StopRule(max_evals=10_000)  # a front needs a budget: NSGA-II rarely stalls
 
@@ -121,12 +121,7 @@ def reference_point(scenario: Scenario) -> np.ndarray:
 def hypervolume(objectives, reference) -> float:
     """Hypervolume of `objectives` ((n, 3), minimised) divided by the box [0, reference]:
     the share of that box they dominate. 0 for an empty front."""
-    F = np.asarray(objectives, dtype=float).reshape(-1, len(OBJECTIVE_NAMES))
-    if not len(F):
-        return 0.0
-    ref = np.asarray(reference, dtype=float)
-    scaled = np.minimum(F / ref, 1.0)
-    return float(HV(ref_point=np.ones(len(ref)))(scaled))
+    return normalised_hypervolume(objectives, reference)
 
 
 def non_dominated(objectives) -> np.ndarray:

@@ -286,8 +286,10 @@ def solve(
     options: dict[str, Any] | None = None,
     stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
+    problem: Callable[[bool], Any] | None = None,
 ) -> SolveResult:
-    """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`.
+    """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`
+    (`problem` as `optimise`'s: a study's hypervolume trace watches the problem it makes).
 
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
@@ -299,6 +301,7 @@ def solve(
         options=options,
         stop=stop,
         progress=progress,
+        problem=problem,
     )
     X, chosen = run.final()
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)

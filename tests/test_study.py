@@ -278,17 +278,22 @@ def test_runs_may_grow(reference, tmp_path):
     assert run_small(store, runs=2).total == 4 * N_RUNS // 3
 
 
-@pytest.mark.parametrize("version", [1, 2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3, 4])
 def test_an_older_store_is_read_and_resumed(reference, tmp_path, version):
     """Stores written before planners (schema 1: no study.planners, no runs.kind), before the
-    stall tolerance (schema 2: no study.stall_tolerance) or before anytime records (schema 3:
-    no runs.anytime) are read as they are and upgraded in place when their study is resumed."""
+    stall tolerance (schema 2: no study.stall_tolerance), before anytime records (schema 3:
+    no runs.anytime) or before map-level problems and hypervolumes (schema 4: no
+    study.problems, no runs.hypervolume) are read as they are and upgraded in place when their
+    study is resumed."""
     store = tmp_path / f"v{version}.db"
     with sqlite3.connect(reference[0]) as src, sqlite3.connect(store) as dst:
         src.backup(dst)
     with sqlite3.connect(store) as conn:  # what an older store of the algorithms holds
         conn.execute("DELETE FROM runs WHERE kind = 'planner'")
-        conn.execute("ALTER TABLE runs DROP COLUMN anytime")
+        conn.execute("ALTER TABLE runs DROP COLUMN hypervolume")
+        conn.execute("ALTER TABLE study DROP COLUMN problems")
+        if version < 4:
+            conn.execute("ALTER TABLE runs DROP COLUMN anytime")
         if version < 3:
             conn.execute("ALTER TABLE study DROP COLUMN stall_tolerance")
         if version == 1:
@@ -299,14 +304,16 @@ def test_an_older_store_is_read_and_resumed(reference, tmp_path, version):
         conn.execute(f"UPDATE study SET schema_version = {version}")
     old = load_rows(store, with_result=True)
     assert len(old) == N_ALGORITHM_RUNS and {r["kind"] for r in old} == {"algorithm"}
-    assert all(r["anytime"] is None for r in old)
+    assert all((r["anytime"] is None) == (version < 4) for r in old)
+    assert all(r["hypervolume"] is None for r in old)
     with StudyStore.read(store) as db:
         assert db.study["schema_version"] == version and db.study["stall_tolerance"] == 0
         assert version == 2 or db.study["planners"] == {}
     outcome = run_small(store, planners=[], budget=None)
     assert (outcome.found, outcome.computed) == (N_ALGORITHM_RUNS, 0)
     with StudyStore.read(store) as db:
-        assert db.study["schema_version"] == SCHEMA_VERSION == 4
+        assert db.study["schema_version"] == SCHEMA_VERSION == 5
+        assert db.study["problems"] == {}
         assert db.study["stall_tolerance"] == 0
     assert load_rows(store, with_result=True) == old
     with sqlite3.connect(store) as conn:

@@ -78,6 +78,11 @@ class StudyDefinition:
     # per planner, every planner present: {"options": {...}, "budget": Budget.to_dict(),
     # "clearance": c, "simplify": bool}
     planners: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # per scenario name, a map-level tuning problem over that map instead of the scenario's own
+    # query: {"kind": "map-tuning", "training": queries, "heldout": queries} (navopt.bench)
+    problems: dict[str, dict[str, Any]] = field(default_factory=dict)
+    # multi-objective algorithms allowed (navopt.bench): their runs store the anytime hypervolume
+    multi_objective: bool = False
 
     @classmethod
     def build(
@@ -93,6 +98,8 @@ class StudyDefinition:
         budget: Any = None,
         clearance: float = 0.0,
         simplify: bool = False,
+        problems: Mapping[str, Mapping[str, Any]] | None = None,
+        multi_objective: bool = False,
     ) -> StudyDefinition:
         """Check and normalise a study's inputs (scenario files are loaded here)."""
         loaded = tuple(s if isinstance(s, Scenario) else Scenario.load(s) for s in scenarios)
@@ -134,6 +141,11 @@ class StudyDefinition:
             budget = _budget(budget)
         elif budget is not None:
             raise StudyError("a budget is for planners; the study runs none")
+        problems = {name: json.loads(canonical_json(p)) for name, p in (problems or {}).items()}
+        if unknown := sorted(set(problems) - set(names)):
+            raise StudyError(f"problems given for {', '.join(unknown)}: not scenarios of the study")
+        if problems and plans:
+            raise StudyError("planners do not run map-level tuning problems")
         return cls(
             scenarios=loaded,
             algorithms=algos,
@@ -149,6 +161,8 @@ class StudyDefinition:
                 }
                 for name in plans
             },
+            problems=problems,
+            multi_objective=bool(multi_objective),
         )
 
     @property
@@ -177,7 +191,12 @@ class StudyDefinition:
         (raises PluginError, which the CLI reports with exit status 2)."""
         for algo in self.algorithms:
             plugin = load_plugin(algo)
-            if plugin.multi_objective:
+            if plugin.multi_objective and self.problems:
+                raise PluginError(
+                    f"algorithm {algo!r} is multi-objective; map-level tuning problems are run "
+                    "single-objective only"
+                )
+            if plugin.multi_objective and not self.multi_objective:
                 raise PluginError(
                     f"algorithm {algo!r} is multi-objective; a study compares single-objective "
                     "fitness (use navopt.pareto for Pareto studies)"

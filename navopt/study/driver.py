@@ -130,7 +130,12 @@ def _task(definition: StudyDefinition, key: RunKey, numba_threads) -> dict[str, 
     }
     if task["kind"] == "planner":
         return {**task, **definition.planners[key.algorithm]}  # options, budget, clearance
-    return {**task, "options": definition.options[key.algorithm], "stop": definition.stop.to_dict()}
+    return {
+        **task,
+        "options": definition.options[key.algorithm],
+        "stop": definition.stop.to_dict(),
+        "problem": definition.problems.get(key.scenario),
+    }
 
 
 def _drive(db, definition, todo, backend, found, progress, numba_threads, max_retries):

@@ -30,9 +30,9 @@ from navopt.study.definition import (
     scenario_hash,
 )
 
-# 2 added study.planners and runs.kind, 3 study.stall_tolerance, 4 runs.anytime; older stores
-# are upgraded
-SCHEMA_VERSION = 4
+# 2 added study.planners and runs.kind, 3 study.stall_tolerance, 4 runs.anytime, 5
+# study.problems and runs.hypervolume; older stores are upgraded
+SCHEMA_VERSION = 5
 KINDS = ("algorithm", "planner")
 
 
@@ -58,6 +58,8 @@ RUN_COLUMNS: tuple[tuple[str, str], ...] = (
     ("worker", "TEXT"),
     ("finished_at", "TEXT NOT NULL"),
     ("anytime", "TEXT"),  # navopt.study.anytime: JSON [[evaluations, best], ...]
+    # navopt.study.hypervolume, multi-objective runs: JSON [[evaluations, hypervolume], ...]
+    ("hypervolume", "TEXT"),
     ("result", "TEXT"),  # last: rows() leaves it out unless asked
 )
 COLUMN_NAMES = tuple(name for name, _ in RUN_COLUMNS)
@@ -77,6 +79,7 @@ CREATE TABLE IF NOT EXISTS study (
     runs INTEGER NOT NULL,
     options TEXT NOT NULL,
     planners TEXT NOT NULL DEFAULT '{{}}',
+    problems TEXT NOT NULL DEFAULT '{{}}',
     max_evals INTEGER,
     stall_generations INTEGER NOT NULL,
     max_generations INTEGER NOT NULL,
@@ -109,6 +112,10 @@ ALTER TABLE study ADD COLUMN stall_tolerance REAL NOT NULL DEFAULT 0;
 """,
     3: """
 ALTER TABLE runs ADD COLUMN anytime TEXT;
+""",
+    4: """
+ALTER TABLE study ADD COLUMN problems TEXT NOT NULL DEFAULT '{}';
+ALTER TABLE runs ADD COLUMN hypervolume TEXT;
 """,
 }
 
@@ -224,7 +231,8 @@ class StudyStore:
             )
         data.setdefault("planners", "{}")  # version 1: algorithms only
         data.setdefault("stall_tolerance", 0.0)  # versions 1 and 2: no tolerance
-        for key in ("scenarios", "algorithms", "options", "planners"):
+        data.setdefault("problems", "{}")  # versions 1 to 4: scenarios' own queries only
+        for key in ("scenarios", "algorithms", "options", "planners", "problems"):
             data[key] = self._parsed(data[key], f"study.{key}")
         return data
 
@@ -249,6 +257,7 @@ class StudyStore:
             "runs": d.runs,
             "options": json.dumps(d.options, sort_keys=True),
             "planners": json.dumps(d.planners),  # in the order given: the report keeps it
+            "problems": json.dumps(d.problems, sort_keys=True),
             **d.stop.to_dict(),  # max_evals, stall_generations, max_generations, stall_tolerance
             "created_at": now,
             "updated_at": now,
@@ -290,8 +299,9 @@ class StudyStore:
             present = {r["name"] for r in self.conn.execute("PRAGMA table_info(runs)")}
             if "kind" not in present:  # a version-1 store, read-only: algorithm runs only
                 cols[cols.index("kind")] = "'algorithm' AS kind"
-            if "anytime" not in present:  # versions 1-3, read-only
-                cols[cols.index("anytime")] = "NULL AS anytime"
+            for name in ("anytime", "hypervolume"):  # versions 1-3 and 1-4, read-only
+                if name not in present:
+                    cols[cols.index(name)] = f"NULL AS {name}"
             stored = self.conn.execute(
                 f"SELECT {', '.join(cols)} FROM runs ORDER BY scenario, algorithm, run"
             ).fetchall()
@@ -307,8 +317,9 @@ class StudyStore:
             data["result"] = self._parsed(data["result"], f"{run}: result")
             if not isinstance(data["result"], dict):
                 raise StudyError(f"{self.path}: {run}: result: not a JSON object")
-        if data["anytime"] is not None:
-            data["anytime"] = self._parsed(data["anytime"], f"{run}: anytime")
+        for name in ("anytime", "hypervolume"):
+            if data[name] is not None:
+                data[name] = self._parsed(data[name], f"{run}: {name}")
         return data
 
     def failed(self) -> int:
@@ -370,6 +381,10 @@ def _differences(stored: dict[str, Any], d: StudyDefinition) -> list[str]:
     out += _named_differences(
         "algorithms", "options of", stored["algorithms"], stored["options"], d.options
     )
+    out += _named_differences(
+        "problems", "map-level problem of", list(stored["problems"]), stored["problems"],
+        d.problems,
+    )  # fmt: skip
     requested = {**d.stop.to_dict(), "navopt_version": d.navopt_version}
     for key, value in requested.items():
         if stored[key] != value:
@@ -480,6 +495,8 @@ def row_from_reply(
             row["evaluations"] = result["evaluations"]
             row["generations"] = result["generations"]
             row["anytime"] = json.dumps(anytime(result["history"]))
+            if result.get("hypervolume") is not None:
+                row["hypervolume"] = json.dumps(result["hypervolume"])
         row["reached"] = int(bool(result["reached"]))
         row["collision"] = int(bool(result["collision"]))
         row.update({f"metric_{m}": _real(result["metrics"].get(m)) for m in METRIC_NAMES})

@@ -11,12 +11,16 @@ from collections.abc import Mapping
 from typing import Any
 
 import numba
+import numpy as np
 
 from navopt.algorithms.termination import StopRule
-from navopt.evaluation.problem import evaluate
-from navopt.registry import ShadowedPluginWarning
+from navopt.evaluation.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
+from navopt.pareto import reference_point
+from navopt.registry import ShadowedPluginWarning, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import solve
+from navopt.study.hypervolume import HypervolumeTrace
+from navopt.tuning import tune
 
 _warmed = False
 _warmed_planners: set[str] = set()
@@ -49,7 +53,9 @@ def _warm_up_planner(scenario: Scenario, name: str, options: Mapping[str, Any]) 
 def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """Run one study task in a worker. An algorithm's task, {"kind": "algorithm", "scenario":
     Scenario.to_dict(), "algorithm", "seed", "options", "stop" (StopRule.to_dict()),
-    "numba_threads"}, is a `navopt.solve` call; a
+    "numba_threads"}, is a `navopt.solve` call (a multi-objective algorithm's result also holds
+    its anytime "hypervolume", navopt.study.hypervolume), or with "problem" (a map-level tuning
+    problem of the study's `problems`) a `navopt.tuning.tune` call; a
     planner's, {"kind": "planner", "scenario", "algorithm" (the planner's name), "seed",
     "options", "budget" (Budget.to_dict()), "clearance", "simplify", "numba_threads"}, a
     `navopt.planners.plan` call. Either returns {"status": "ok", "result": the result's
@@ -76,21 +82,78 @@ def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
                 clearance=task["clearance"],
                 budget=Budget(**{"iterations": None, **task["budget"]}),
                 simplify=task["simplify"],
-            )
+            ).to_dict()
         else:
             with warnings.catch_warnings():  # the driver has said it once (validate_plugins)
                 warnings.simplefilter("ignore", ShadowedPluginWarning)
-                result = solve(
-                    scenario,
-                    task["algorithm"],
-                    seed=task["seed"],
-                    options=task["options"],
-                    stop=StopRule(**task["stop"]),
-                )
-        return {"status": "ok", "result": result.to_dict(), "worker": worker}
+                result = (_tuned if task.get("problem") else _solved)(scenario, task)
+        return {"status": "ok", "result": result, "worker": worker}
     except Exception as exc:
         return {
             "status": "failed",
             "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=20)}",
             "worker": worker,
         }
+
+
+def _solved(scenario: Scenario, task: Mapping[str, Any]) -> dict[str, Any]:
+    """`navopt.solve`'s result of an algorithm task; for a multi-objective algorithm with the
+    anytime hypervolume of what it evaluated and the reference point it is normalised by."""
+    trace = None
+    if load_plugin(task["algorithm"]).multi_objective:
+        trace = HypervolumeTrace(reference_point(scenario))
+    result = solve(
+        scenario,
+        task["algorithm"],
+        seed=task["seed"],
+        options=task["options"],
+        stop=StopRule(**task["stop"]),
+        problem=None
+        if trace is None
+        else lambda multi: trace.watch(NavigationProblem(scenario, multi_objective=multi)),
+    ).to_dict()
+    if trace is not None:
+        result["hypervolume"] = trace.record()
+        result["hypervolume_reference"] = dict(
+            zip(OBJECTIVE_NAMES, trace.reference.tolist(), strict=True)
+        )
+    return result
+
+
+def _tuned(scenario: Scenario, task: Mapping[str, Any]) -> dict[str, Any]:
+    """A map-level tuning run (navopt.tuning.tune) as a study result: the keys a store row
+    reads, with `fitness` the tuning problem's single objective and `held_out` (and
+    `training`) the tuned field's figures on those queries."""
+    problem = task["problem"]
+    tuning = tune(
+        scenario,
+        np.asarray(problem["training"], dtype=float),
+        task["algorithm"],
+        seed=task["seed"],
+        options=task["options"],
+        stop=StopRule(**task["stop"]),
+        heldout=np.asarray(problem["heldout"], dtype=float),
+    )
+    tuned = tuning.field
+    history, figures = tuned.history, tuned.figures
+    return {
+        "scenario": scenario.name,
+        "algorithm": task["algorithm"],
+        "seed": task["seed"],
+        "options": tuned.options,
+        "params": tuned.params.to_dict(),
+        "fitness": history[-1]["best"],  # the best so far: the tuned row's objective
+        "objectives": dict.fromkeys(OBJECTIVE_NAMES),
+        "metrics": {},
+        "reached": figures["training"]["success"] == 1.0,  # every training query arrived
+        "collision": False,
+        "evaluations": tuned.evaluations,
+        "generations": tuned.generations,
+        "time_s": tuning.time_s,
+        "stop_reason": tuned.stop_reason,
+        "history": history,
+        "multi_objective": False,
+        "map_tuning": True,
+        "training": figures["training"],
+        "held_out": figures["heldout"],
+    }
