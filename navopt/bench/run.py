@@ -142,7 +142,8 @@ def bench_markdown(store, study, rows, reports, suite: Suite | None) -> str:
         lines.append("")
     ok = sum(r["status"] == "ok" for r in rows)
     lines += [
-        f"Algorithms {', '.join(study['algorithms'])}; runs per instance and algorithm: {study['runs']}, each of at most "
+        f"Algorithms {', '.join(study['algorithms'])}; {study['runs']} run(s) per instance and "
+        f"algorithm, each of at most "
         f"{study['max_evals']:,} evaluations; {ok} of {len(rows)} stored runs ok "
         f"(store {Path(store).name}, navopt {study['navopt_version']}).",
         "",
