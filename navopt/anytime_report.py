@@ -80,13 +80,15 @@ class Profile:
 
 def runtime_profile(rows: Iterable[Mapping[str, Any]]) -> list[Profile]:
     """The `Profile` of every run in `rows` (`load_rows(store, with_result=True)`) that has a
-    history: planner runs, failed runs and runs without a history are left out. (A study holds
-    single-objective algorithms only, so every history is of eq. 12.)"""
+    history: planner runs, failed runs, runs without a history and multi-objective runs (in a
+    `navopt bench` store; their history is of length) are left out."""
     out = []
     for row in rows:
         result = row.get("result") or {}
         history = result.get("history") or []
         if row.get("kind", "algorithm") != "algorithm" or row["status"] != "ok" or not history:
+            continue
+        if result.get("multi_objective"):  # its history is of length, not eq. 12 (navopt bench)
             continue
         try:
             best = np.array([_real(h["best"]) for h in history])

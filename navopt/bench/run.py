@@ -108,10 +108,9 @@ def write_bench_report(
     with StudyStore.read(store) as db:
         study, scenarios, rows = db.study, db.scenarios(), db.rows(with_result=True)
     names = [*scenarios, *study["algorithms"]]
-    single = [r for r in rows if not (r.get("result") or {}).get("multi_objective")]
     try:
         parts = {
-            "fitness": (in_study_order(runtime_profile(single), names), "fitness (eq. 12)"),
+            "fitness": (in_study_order(runtime_profile(rows), names), "fitness (eq. 12)"),
             "hypervolume": (in_study_order(hypervolume_profiles(rows), names), HYPERVOLUME),
         }
     except (KeyError, TypeError, ValueError) as exc:

@@ -208,19 +208,14 @@ def _queries(path: Path, relative: str, where: str, scenario: Scenario):
         raise BenchError(f"{file}: expected an object with keys training and heldout")
     out = []
     for part in ("training", "heldout"):
-        queries = np.array(
-            [_pair(item, f"{file}: {part}[{k}]") for k, item in enumerate(data[part])]
-            if isinstance(data[part], list) and data[part]
-            else _none(f"{file}: {part}"),
-            dtype=float,
-        ).reshape(-1, 2, 2)
+        items = data[part]
+        if not (isinstance(items, list) and items):
+            raise BenchError(f"{file}: {part}: a non-empty list of [[sx, sy], [gx, gy]] queries")
+        pairs = [_pair(item, f"{file}: {part}[{k}]") for k, item in enumerate(items)]
+        queries = np.array(pairs, dtype=float).reshape(-1, 2, 2)
         FreeSpace(scenario, 0.0).check(queries, f"{file}: {part}")
         out.append(queries)
     return tuple(out)
-
-
-def _none(where: str):
-    raise BenchError(f"{where}: a non-empty list of [[sx, sy], [gx, gy]] queries")
 
 
 def _pair(item, where: str) -> list[list[float]]:
