@@ -173,6 +173,25 @@ def test_a_bench_killed_mid_run_resumes_without_losing_or_repeating_a_run(tiny, 
     assert comparable(rows) == comparable(load_rows(reference, with_result=True))
 
 
+def test_a_bench_on_a_dask_cluster_stores_the_same_rows(tiny, tmp_path):
+    import distributed  # a test extra: missing it must fail, not skip
+
+    reference, _, done = tiny
+    assert done.returncode == 0, done.stderr
+    with distributed.LocalCluster(
+        n_workers=2, processes=True, threads_per_worker=1, dashboard_address="127.0.0.1:0",
+        host="127.0.0.1",
+    ) as cluster:  # fmt: skip
+        store = tmp_path / "dask.db"
+        args = bench_args(store, tmp_path / "out")
+        ran = bench(*args, "--scheduler", cluster.scheduler_address, timeout=900)
+    assert ran.returncode == 0, ran.stderr
+    assert "on Dask cluster" in ran.stdout
+    assert comparable(load_rows(store, with_result=True)) == comparable(
+        load_rows(reference, with_result=True)
+    )
+
+
 def test_map_level_problems_are_stored_with_their_held_out_figures(tmp_path):
     suite = load_suite(TUNING)
     store = tmp_path / "t.db"
