@@ -287,10 +287,12 @@ def solve(
     stop: StopRule = PAPER_STOP,
     progress: Callable[[Progress], None] | None = None,
     comparing: Callable[[], None] | None = None,
+    problem: Callable[[bool], Any] | None = None,
 ) -> SolveResult:
     """Optimise the field parameters of `scenario` with the algorithm plugin named `algo`.
     `comparing` is called when the optimisation is done, before the best path is compared with
-    the reference optimum (seconds on a large map: a progress display can say so).
+    the reference optimum (seconds on a large map: a progress display can say so); `problem` is
+    as `optimise`'s (a study's hypervolume trace watches the problem it makes).
 
     Raises ScenarioError for a bad scenario and PluginError for an unknown or broken algorithm
     or options it does not accept.
@@ -302,6 +304,7 @@ def solve(
         options=options,
         stop=stop,
         progress=progress,
+        problem=problem,
     )
     X, chosen = run.final()
     usable = np.where(chosen.collision | ~chosen.paths.reached, np.inf, chosen.fitness)
