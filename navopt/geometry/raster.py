@@ -43,7 +43,7 @@ class Raster:
         free[[0, -1], :] = False
         free[:, [0, -1]] = False
         if not blocked.is_empty:
-            free &= ~shapely.intersects_xy(shapely.buffer(blocked, 0.5 * max(hx, hy)), gx, gy)
+            free &= ~_near(blocked, 0.5 * max(hx, hy), gx, gy, (hx, hy))
         return cls(gx, gy, hx, hy, free)
 
     @classmethod
@@ -63,3 +63,25 @@ class Raster:
         framed = np.zeros((self.free.shape[0] + 2, self.free.shape[1] + 2), dtype=bool)
         framed[1:-1, 1:-1] = self.free
         return distance_transform_edt(framed, sampling=(self.hy, self.hx))[1:-1, 1:-1]
+
+
+def _near(blocked, radius: float, gx: np.ndarray, gy: np.ndarray, spacing) -> np.ndarray:
+    """Which nodes of the regular grid (gx, gy) meet `blocked` buffered by `radius`: each part
+    buffered on its own and tested on the nodes in its box only. The buffer of the whole union,
+    one GEOS call, is the same set (a union's buffer is the union of its parts') but costs far
+    more than linear time: 81 s on a 512² noise map's 12,529 parts, where this takes seconds."""
+    parts = shapely.buffer(shapely.get_parts(blocked), radius)
+    shapely.prepare(parts)
+    x0, y0 = gx[0, 0], gy[0, 0]
+    (ny, nx), (hx, hy) = gx.shape, spacing
+    # Index ranges a node wider on each side than the boxes: the exact test below decides.
+    boxes = shapely.bounds(parts)
+    i0 = np.clip(np.floor((boxes[:, 0] - x0) / hx).astype(np.int64) - 1, 0, nx)
+    i1 = np.clip(np.ceil((boxes[:, 2] - x0) / hx).astype(np.int64) + 2, 0, nx)
+    j0 = np.clip(np.floor((boxes[:, 1] - y0) / hy).astype(np.int64) - 1, 0, ny)
+    j1 = np.clip(np.ceil((boxes[:, 3] - y0) / hy).astype(np.int64) + 2, 0, ny)
+    hit = np.zeros(gx.shape, dtype=bool)
+    for part, a, b, c, d in zip(parts, i0, i1, j0, j1, strict=True):
+        window = (slice(c, d), slice(a, b))
+        hit[window] |= shapely.intersects_xy(part, gx[window], gy[window])
+    return hit
