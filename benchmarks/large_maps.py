@@ -16,12 +16,30 @@ guided one its importer switches on). Then one HGSA solve on the city, `navopt.s
 "hgsa", seed=S)` in its two parts, each timed: the optimisation (navopt.solver.optimise), then
 the comparison of the best path with the reference optima (navopt.geometry.optimum.against_optimum).
 Timing as in benchmarks/throughput.py: best of several rounds after a warm-up.
+
+    python benchmarks/large_maps.py --table [--maps DIR] [--max-evals N] [--only NAME ...]
+                                    [--timeout S] [--no-reference]
+
+The size-to-time table of docs/import.md instead: for each map, in a process of its own (so
+that its peak resident memory is its own, from os.wait4), the outline's edges and the times of
+`navopt import` (navopt.importers.import_map), the guided model's guide (guide_of), the first
+evaluation (the numba kernels loaded from their cache, or compiled), an HGSA run of N
+evaluations (`navopt solve --algo hgsa --max-evals N` without its report: optimise) and the
+comparison with the reference optima that `navopt solve` adds (against_optimum). The maps:
+the city tiled 1, 2, 4, 8 and 16 times along each side (256² to 4096²), random maps with 30 %
+of their cells blocked (256², 512², 1024²), and the real maps of docs/import.md found in --maps
+(MAP_FILES; not shipped: third-party files, fetched as docs/import.md says). CPU seconds are
+user + system of that process; wall seconds in brackets.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,8 +47,10 @@ import numba
 import numpy as np
 
 import navopt
+from navopt.algorithms.termination import StopRule
 from navopt.evaluation.metrics import measure_batch
 from navopt.geometry.optimum import against_optimum
+from navopt.importers import import_map
 from navopt.solver import optimise
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -60,6 +80,156 @@ def throughput(sc: navopt.Scenario, X: np.ndarray, min_time: float, rounds: int)
     }
 
 
+# -- the size-to-time table (--table) -----------------------------------------------------------
+
+NOISE = 0.3  # share of blocked cells in a random map
+# Real maps read from --maps when there (docs/import.md says where each comes from): start and
+# goal in the importer's frame, two free cells of the largest free region near opposite corners.
+MAP_FILES = {
+    "Paris_1_256.map": ((2.5, -2.5), (248.5, -253.5)),
+    "den520d.map": ((17.5, -74.5), (238.5, -213.5)),
+    "warehouse-20-40-10-2-1.map": ((3.5, -3.5), (317.5, -119.5)),
+    "willow.yaml": ((10.15, 56.55), (35.15, 3.25)),
+    "willow6.yaml": ((10.1417, 56.5583), (35.1583, 3.24167)),
+}
+TILINGS = (1, 2, 4, 8, 16)  # the city tiled k × k
+NOISE_SIDES = (256, 512, 1024)
+
+
+def table_maps(maps: Path | None) -> list[str]:
+    names = [f"city{256 * k}" for k in TILINGS] + [f"noise{n}" for n in NOISE_SIDES]
+    return names + [f for f in MAP_FILES if maps is not None and (maps / f).is_file()]
+
+
+def make_map(name: str, maps: Path | None, tmp: Path):
+    """The map file of a table row, written into `tmp` if generated, with its start and goal."""
+    if name in MAP_FILES:
+        return maps / name, *MAP_FILES[name]
+    import city  # noqa: PLC0415 (beside this file; see README)
+
+    if name.startswith("city"):
+        k = int(name[4:]) // city.SIZE
+        blocked = np.tile(city.city_grid(0), (k, k))
+        start, (gx, gy) = city.crossing(*city.ROUTE[0]), city.crossing(*city.ROUTE[1])
+        goal = (gx + (k - 1) * city.SIZE, gy - (k - 1) * city.SIZE)  # in the last tile
+    else:
+        side = int(name[5:])
+        blocked = np.random.default_rng(0).random((side, side)) < NOISE
+        blocked[:3, :3] = blocked[-3:, -3:] = False
+        start, goal = (0.5, -0.5), (side - 0.5, -(side - 0.5))
+    path = tmp / f"{name}.map"
+    city.write_map(path, blocked)
+    return path, start, goal
+
+
+def grid_size(path: Path) -> tuple[int, int]:
+    """(width, height) in cells of a MovingAI map or a ROS map's image."""
+    if path.suffix == ".map":
+        header = dict(line.split() for line in path.read_text().splitlines()[1:3])
+        return int(header["width"]), int(header["height"])
+    import yaml  # noqa: PLC0415
+    from PIL import Image  # noqa: PLC0415
+
+    image = yaml.safe_load(path.read_text())["image"]
+    with Image.open(path.parent / image) as img:
+        return img.size
+
+
+def one_row(name: str, maps: Path | None, max_evals: int, reference: bool) -> None:
+    """Measure one map and print its row as JSON lines, one more key after each stage, so that
+    a run stopped by the timeout still tells what it finished."""
+    row: dict = {"map": name}
+
+    def stage(key, work):
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = work()
+        row[key] = [time.process_time() - cpu, time.perf_counter() - wall]
+        print(json.dumps(row), flush=True)
+        return out
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path, start, goal = make_map(name, maps, Path(tmp))
+        row["cells"] = "{} × {}".format(*grid_size(path))
+        data = stage("import", lambda: import_map(path, start, goal))
+    sc = navopt.Scenario.from_dict(data)
+    row.update(edges=sc.edges.count, bounds=list(sc.bounds))
+    stage("guide", lambda: sc.precomputed)
+    X = draw_params(sc, 1, 0)
+    stage("first", lambda: navopt.evaluate(sc, X))
+    run = stage("optimise", lambda: optimise(sc, "hgsa", seed=0, stop=StopRule(max_evals)))
+    _, final = run.final()
+    best = int(np.argmin(final.fitness))
+    path = final.path(best)
+    row["reached"] = bool(path.reached and not final.collision[best])
+    print(json.dumps(row), flush=True)
+    if reference:
+        d_min = final.metrics_of(best)["d_min"]
+        stage("reference", lambda: against_optimum(sc, path.points, d_min, arrived=row["reached"]))
+
+
+STAGES = ("import", "guide", "first", "optimise", "reference")
+
+
+class _Child(subprocess.Popen):
+    """A Popen that keeps the resource usage of its wait (os.wait4): the child's own peak RSS."""
+
+    rusage = None
+
+    def _try_wait(self, wait_flags):
+        pid, status, self.rusage = os.wait4(self.pid, wait_flags)
+        return pid, status
+
+
+def measured(name: str, args) -> dict:
+    """One map's row, measured in a child process (killed past --timeout), with its peak RSS."""
+    command = [sys.executable, __file__, "--row", name, "--max-evals", str(args.max_evals)]
+    command += ["--maps", str(args.maps)] if args.maps else []
+    command += [] if args.reference else ["--no-reference"]
+    child = _Child(command, stdout=subprocess.PIPE, text=True)
+    try:
+        out, _ = child.communicate(timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        out, _ = child.communicate()
+    lines = out.splitlines()
+    row = json.loads(lines[-1]) if lines else {"map": name}
+    row["failed"] = child.returncode != 0
+    row["peak_mb"] = child.rusage.ru_maxrss / 1024 if child.rusage else float("nan")
+    return row
+
+
+def print_table(args) -> int:
+    print(
+        f"numba {numba.__version__}, {numba.get_num_threads()} threads, HGSA with --max-evals "
+        f"{args.max_evals}, timeout {args.timeout:g} s a map; load average at start: {load()}"
+    )
+    print("CPU s (wall s) of each stage; 'stopped' where the timeout or an error ended it")
+    print()
+    print(
+        "| map | cells | edges | import s | guide s | first evaluation s | solve s "
+        "| reference s | peak MB | reached |"
+    )
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    for name in args.only or table_maps(args.maps):
+        row = measured(name, args)
+        missing = [k for k in STAGES if k not in row and (k != "reference" or args.reference)]
+        cells = [
+            f"{row[k][0]:.1f} ({row[k][1]:.0f})"
+            if k in row
+            else ("stopped" if missing and k == missing[0] and row["failed"] else "—")
+            for k in STAGES
+        ]
+        edges = f"{row['edges']:,}" if "edges" in row else "—"
+        print(
+            f"| {name} | {row.get('cells', '—')} | {edges} | {' | '.join(cells)} "
+            f"| {row['peak_mb']:.0f} | {row.get('reached', '—')} |",
+            flush=True,
+        )
+    print()
+    print(f"load average at end: {load()}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer and shorter timing rounds")
@@ -67,9 +237,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the city and the draws")
     parser.add_argument("--no-solve", action="store_true", help="skip the timed HGSA solve")
     parser.add_argument("--city", type=Path, help="the city as an imported scenario file")
+    parser.add_argument("--table", action="store_true", help="the size-to-time table instead")
+    parser.add_argument("--maps", type=Path, help="folder of the real maps (MAP_FILES) for --table")
+    parser.add_argument("--max-evals", type=int, default=50, help="HGSA's budget in --table")
+    parser.add_argument("--only", nargs="+", help="these rows of --table only")
+    parser.add_argument(
+        "--timeout", type=float, default=900.0, help="seconds a --table row may take"
+    )
+    parser.add_argument(
+        "--no-reference",
+        dest="reference",
+        action="store_false",
+        help="skip the comparison with the reference optima in --table",
+    )
+    parser.add_argument("--row", help=argparse.SUPPRESS)  # one --table row, in its own process
     args = parser.parse_args(argv)
     if args.threads is not None:
         numba.set_num_threads(args.threads)
+    if args.row:
+        one_row(args.row, args.maps, args.max_evals, args.reference)
+        return 0
+    if args.table:
+        return print_table(args)
     min_time = 0.5 if args.quick else 2.0
     rounds = 5 if args.quick else 10
 
