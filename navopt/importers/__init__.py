@@ -115,7 +115,7 @@ def import_map(
         ).to_dict(),
     )
     try:
-        measures = measure(draft)
+        measures = measure(draft, cell=shapes.cell)
     except NoPathError:
         raise MapError(f"{path}: goal {goal} cannot be reached from start {start}") from None
     xmin, ymin, xmax, ymax = draft.bounds

@@ -34,11 +34,13 @@ class MapError(ValueError):
 class MapShapes:
     """A reader's output in workspace units: the raw obstacle shapes (maybe invalid), the
     map's extent (xmin, ymin, xmax, ymax), and notes for the import summary (what was
-    projected, made into walls or skipped)."""
+    projected, made into walls or skipped), and for a grid map the side of its cells (a raster
+    of that pixel size resolves every passage)."""
 
     shapes: list[BaseGeometry]
     bounds: tuple[float, float, float, float]
     notes: tuple[str, ...] = ()
+    cell: float | None = None
 
 
 def read_bytes(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> bytes:

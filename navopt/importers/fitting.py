@@ -11,7 +11,10 @@ distance transform, walls included), then
   narrowest passage the best route must take, to about a pixel;
 - the shortest route: the geodesic distance from the goal at the start, by fast marching
   (scikit-fmm), to a few pixels; where a passage is too narrow for the raster,
-  navopt.geometry.optimum's exact shortest path instead.
+  navopt.geometry.optimum's exact shortest path instead. On a grid map of more than
+  EXACT_EDGES edges, where that takes minutes (a 1024² noise map's 881,020 edges had not
+  finished after ten), a raster of two pixels a cell (at most FINEST along the longer side)
+  first: there every wall and passage of a cell is one on the raster too.
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from navopt.geometry.raster import Raster
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
+EXACT_EDGES = 20_000  # above this, finer rasters before the exact shortest path
+FINEST = 4096  # pixels along the longer side: the cell limit's side, 16 M pixels
 BISECTIONS = 12
 
 
@@ -39,8 +44,9 @@ class Measures:
     shortest: float  # length of the shortest route from start to goal
 
 
-def measure(scenario: Scenario) -> Measures:
-    """Raises NoPathError if the goal cannot be reached from the start."""
+def measure(scenario: Scenario, cell: float | None = None) -> Measures:
+    """Raises NoPathError if the goal cannot be reached from the start. `cell` is a grid map's
+    cell side, for the finer raster of a large map."""
     region = _region(scenario)
     pixels = Raster.pixels(scenario.bounds, RASTER, region)
     gx, gy, hx, hy = pixels.gx, pixels.gy, pixels.hx, pixels.hy
@@ -51,6 +57,8 @@ def measure(scenario: Scenario) -> Measures:
     # a passage narrower than a pixel leaves no clearance to measure: call it a quarter pixel
     bottleneck = max(_widest(clearance, start, goal, max(hx, hy)), 0.25 * min(hx, hy))
     shortest = _geodesic(pixels.free, gx, gy, scenario.goal, start, max(hx, hy))
+    if not math.isfinite(shortest) and cell and scenario.edges.count > EXACT_EDGES:
+        shortest = _finer_geodesic(scenario, region, cell)
     if not math.isfinite(shortest):
         shortest = optimal_length(scenario)
     return Measures(bottleneck, shortest)
@@ -64,6 +72,19 @@ def _region(scenario: Scenario):
         raise NoPathError(f"goal {scenario.goal} cannot be reached from start {scenario.start}")
     shapely.prepare(part)
     return part
+
+
+def _finer_geodesic(scenario: Scenario, region, cell: float) -> float:
+    """The route's length on a raster of pixels half a cell wide (at most FINEST along the
+    longer side): every cell then holds a pixel centre, so a wall or a passage one cell wide is
+    one on the raster too. Coarser rasters can both close a passage and step over a wall."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    pixels = min(FINEST, math.ceil(2 * max(xmax - xmin, ymax - ymin) / cell))
+    if pixels <= RASTER:
+        return math.inf
+    fine = Raster.pixels(scenario.bounds, pixels, region)
+    start = _pixel(scenario.start, scenario.bounds, fine.hx, fine.hy, fine.free.shape)
+    return _geodesic(fine.free, fine.gx, fine.gy, scenario.goal, start, max(fine.hx, fine.hy))
 
 
 def _pixel(xy, bounds, hx, hy, shape) -> tuple[int, int]:

@@ -56,7 +56,7 @@ def read(path: Path, resolution: float | None) -> MapShapes:
     option = "--resolution" if resolution is not None else "width"
     matrix = scaled_matrix(path, (scale, 0.0, 0.0, scale), (0.0, 0.0), (width, height), option)
     shapes = grid_shapes(kind == 1, matrix, path)
-    return MapShapes(shapes, (0.0, -height * scale, width * scale, 0.0))
+    return MapShapes(shapes, (0.0, -height * scale, width * scale, 0.0), cell=scale)
 
 
 def _size(path: Path, header: dict, key: str) -> int:

@@ -113,7 +113,7 @@ def read(path: Path, resolution: float | None) -> MapShapes:
     corners = np.array([[0, 0], [width, 0], [0, height], [width, height]], dtype=float) * res
     xs = x0 + corners[:, 0] * cos - corners[:, 1] * sin
     ys = y0 + corners[:, 0] * sin + corners[:, 1] * cos
-    return MapShapes(shapes, (xs.min(), ys.min(), xs.max(), ys.max()))
+    return MapShapes(shapes, (xs.min(), ys.min(), xs.max(), ys.max()), cell=res)
 
 
 @contextmanager
