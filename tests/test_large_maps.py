@@ -3,11 +3,17 @@ of map imports in what time"), and the limits above that."""
 
 from __future__ import annotations
 
-import numpy as np
+import time
 
+import numpy as np
+import pytest
+
+from navopt import limits
 from navopt.geometry.optimum import optimal_length
 from navopt.importers import fitting
 from navopt.importers import import_map as import_map_file
+from navopt.importers.base import MapError
+from navopt.importers.grid import grid_shapes, outline_edges
 
 SIDE = 40
 
@@ -65,3 +71,17 @@ def test_without_a_finer_raster_that_resolves_them_the_exact_path_is_taken(tmp_p
     monkeypatch.setattr(fitting, "optimal_length", lambda sc: calls.append(1) or optimal_length(sc))
     import_map_file(path, start, goal)
     assert calls == [1]
+
+
+def test_a_grid_over_the_default_edge_limit_is_refused_in_seconds():
+    """A 2048² noise map's outline (about 3.5 M edges) is over the default limit, which a 1024²
+    one (881,020) is under: refused from the count on the raster, before any polygon."""
+    assert limits.EDGES.default == 1_000_000
+    under = np.random.default_rng(0).random((1024, 1024)) < 0.3
+    assert outline_edges(under) < limits.EDGES.default
+    blocked = np.random.default_rng(0).random((2048, 2048)) < 0.3
+    begin = time.perf_counter()
+    refusal = r"noise\.map: outline: 3,5\d\d,\d{3} edges, over the limit of 1,000,000 \(raise "
+    with pytest.raises(MapError, match=refusal + r"with NAVOPT_MAX_EDGES=N\)"):
+        grid_shapes(blocked, (1.0, 0.0, 0.0, 1.0, 0.0, 0.0), "noise.map")
+    assert time.perf_counter() - begin < 10
