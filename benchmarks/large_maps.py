@@ -258,6 +258,9 @@ def main(argv: list[str] | None = None) -> int:
         one_row(args.row, args.maps, args.max_evals, args.reference)
         return 0
     if args.table:
+        unknown = [n for n in args.only or () if n not in table_maps(args.maps)]
+        if unknown:
+            parser.error(f"--only: no such row {unknown[0]!r} (known: {table_maps(args.maps)})")
         return print_table(args)
     min_time = 0.5 if args.quick else 2.0
     rounds = 5 if args.quick else 10
