@@ -121,7 +121,7 @@ def import_map(
         ).to_dict(),
     )
     try:
-        measures = measure(draft)
+        measures = measure(draft, cell=shapes.cell)
     except NoPathError:
         raise MapError(f"{path}: goal {goal} cannot be reached from start {start}") from None
     if not measures.bottleneck > robot_radius:

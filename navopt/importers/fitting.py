@@ -16,7 +16,10 @@ distance transform, walls included), then
 - the shortest route: the geodesic distance from the goal at the start, by fast marching
   (scikit-fmm), to a few pixels, over the pixels the robot's disc fits in (`robot_radius`);
   where a passage is too narrow for the raster, navopt.geometry.optimum's exact shortest path
-  instead.
+  instead. On a grid map of more than EXACT_EDGES edges, where that takes minutes (a 1024² noise
+  map's 881,020 edges had not finished after ten), a raster of two pixels a cell (at most FINEST
+  along the longer side) first: there every wall and passage of a cell is one on the raster
+  too. Such a map's bottleneck is the raster's (its exact re-measure would buffer every edge).
 
 The bottleneck is the centre's; the importer takes the disc's off it.
 """
@@ -38,6 +41,8 @@ from navopt.geometry.workspace import AX, AY, BX, BY
 from navopt.scenario import Scenario
 
 RASTER = 512  # pixels along the longer side of the bounds
+EXACT_EDGES = 20_000  # above this, finer rasters before the exact shortest path
+FINEST = 4096  # pixels along the longer side: the cell limit's side, 16 M pixels
 BISECTIONS = 12
 EXACT_PIXELS = 3  # a bottleneck under this many pixels is measured again on the exact region
 EXACT_BISECTIONS = 8
@@ -49,8 +54,9 @@ class Measures:
     shortest: float  # length of the shortest route from start to goal (inf: the disc is stuck)
 
 
-def measure(scenario: Scenario) -> Measures:
-    """Raises NoPathError if the goal cannot be reached from the start."""
+def measure(scenario: Scenario, cell: float | None = None) -> Measures:
+    """Raises NoPathError if the goal cannot be reached from the start. `cell` is a grid map's
+    cell side, for the finer raster of a large map."""
     blocked, region = _region(scenario)
     pixels = Raster.pixels(scenario.bounds, RASTER, region)
     gx, gy, hx, hy = pixels.gx, pixels.gy, pixels.hx, pixels.hy
@@ -60,12 +66,15 @@ def measure(scenario: Scenario) -> Measures:
     )
     # a passage narrower than a pixel leaves no clearance to measure: call it a quarter pixel
     bottleneck = max(_widest(clearance, start, goal, max(hx, hy)), 0.25 * min(hx, hy))
-    if bottleneck < EXACT_PIXELS * max(hx, hy):
+    large = bool(cell) and scenario.edges.count > EXACT_EDGES
+    if bottleneck < EXACT_PIXELS * max(hx, hy) and not large:
         bottleneck = _exact_widest(scenario, blocked, bottleneck, bottleneck + 2 * max(hx, hy))
     if not bottleneck > scenario.robot_radius:
         return Measures(bottleneck, math.inf)  # the robot's disc cannot pass: no route
     fits = pixels.free if scenario.robot_radius == 0 else clearance >= scenario.robot_radius
     shortest = _geodesic(fits, gx, gy, scenario.goal, start, max(hx, hy))
+    if not math.isfinite(shortest) and large and scenario.robot_radius == 0:
+        shortest = _finer_geodesic(scenario, region, cell)
     if not math.isfinite(shortest):
         shortest = optimal_length(scenario)
     return Measures(bottleneck, shortest)
@@ -123,6 +132,19 @@ def _half_gaps(scenario: Scenario, low: float, high: float) -> np.ndarray:
     i, j = shapely.STRtree(lines).query(lines, predicate="dwithin", distance=2 * high)
     half = shapely.distance(lines[i[i < j]], lines[j[i < j]]) / 2
     return half[(half >= low) & (half <= high)]
+
+
+def _finer_geodesic(scenario: Scenario, region, cell: float) -> float:
+    """The route's length on a raster of pixels half a cell wide (at most FINEST along the
+    longer side): every cell then holds a pixel centre, so a wall or a passage one cell wide is
+    one on the raster too. Coarser rasters can both close a passage and step over a wall."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    pixels = min(FINEST, math.ceil(2 * max(xmax - xmin, ymax - ymin) / cell))
+    if pixels <= RASTER:
+        return math.inf
+    fine = Raster.pixels(scenario.bounds, pixels, region)
+    start = _pixel(scenario.start, scenario.bounds, fine.hx, fine.hy, fine.free.shape)
+    return _geodesic(fine.free, fine.gx, fine.gy, scenario.goal, start, max(fine.hx, fine.hy))
 
 
 def _pixel(xy, bounds, hx, hy, shape) -> tuple[int, int]:

@@ -45,6 +45,7 @@ import skfmm
 from scipy.ndimage import distance_transform_edt, label, map_coordinates
 
 from navopt.geometry.optimum import free_part
+from navopt.geometry.overlay import union
 from navopt.geometry.raster import Raster
 from navopt.geometry.spatial import edges_near
 from navopt.geometry.workspace import pack_edges, point_edge_dist_sq
@@ -209,7 +210,9 @@ class _Map:
 
 @lru_cache(maxsize=4)
 def _map(bounds, obstacles_wkb) -> _Map:
-    blocked = shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))  # empty without obstacles
+    # empty without obstacles; imported ones are disjoint: their MultiPolygon, no union to
+    # compute (112 s of a 1024² noise map's 147 s guide)
+    blocked = union(shapely.from_wkb(list(obstacles_wkb)))
     if obstacles_wkb:
         shapely.prepare(blocked)
     return _Map(bounds, shapely.box(*bounds).exterior, blocked)
