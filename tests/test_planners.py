@@ -86,6 +86,37 @@ def test_the_same_seed_gives_the_same_path_and_another_seed_another(planner):
     assert first.path.shape != other.path.shape or not np.array_equal(first.path, other.path)
 
 
+def test_a_prm_roadmap_is_grown_once_and_answers_each_query_from_it(monkeypatch):
+    from navopt.planners import ompl
+
+    checks = {"n": 0}
+    exact = ompl.SegmentTest.__call__
+
+    def counted(self, *segment):
+        checks["n"] += 1
+        return exact(self, *segment)
+
+    monkeypatch.setattr(ompl.SegmentTest, "__call__", counted)
+    scenario = _scenario("env2")
+    roadmap = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
+    built, grown = checks["n"], roadmap.stop.iterations
+    milestones = roadmap.planner.milestoneCount()
+    queries = [((5.0, 30.0), (35.0, 5.0)), ((20.0, 2.0), (20.0, 38.0))]
+    answers = []
+    for k, (start, goal) in enumerate(queries, start=1):
+        checks["n"] = 0
+        answer = roadmap.query(start, goal)
+        answers.append(answer.points)
+        assert answer.status == "Exact solution"
+        assert checks["n"] < built / 5  # the new milestones' motions, not a new roadmap
+        assert roadmap.stop.iterations == grown == 300
+        assert roadmap.planner.milestoneCount() == roadmap.vertices == milestones + 2 * k
+        assert np.array_equal(answer.points[[0, -1]], [start, goal])
+        assert _shapely_clearance(scenario, answer.points) > 0
+    again = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
+    assert np.array_equal(again.query(*queries[0]).points, answers[0])  # the same seed
+
+
 def test_the_simplified_path_is_reproducible_and_checked_again():
     scenario = _scenario("env1")
     raw = plan(scenario, "ompl-rrtconnect", seed=1, clearance=0.3, budget=SMALL)

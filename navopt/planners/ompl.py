@@ -134,33 +134,9 @@ class OmplPlanner:
         self, scenario: Scenario, *, seed: int, clearance: float, budget: Budget, simplify: bool
     ) -> Planned:
         ompl_seed = _ompl_seed(seed)
-        ob, og, ou, StateChecker, MotionChecker = _bindings()
-        level = ou.getLogLevel()
-        ou.setLogLevel(ou.LogLevel.LOG_NONE)
-        ou.RNG.setSeed(ompl_seed)
-        ou.setLogLevel(level)
-
-        space = ob.RealVectorStateSpace(2)
-        bounds = ob.RealVectorBounds(2)
-        xmin, ymin, xmax, ymax = scenario.bounds
-        bounds.setLow(0, xmin)
-        bounds.setLow(1, ymin)
-        bounds.setHigh(0, xmax)
-        bounds.setHigh(1, ymax)
-        space.setBounds(bounds)
-        si = ob.SpaceInformation(space)
-        free = SegmentTest(scenario, clearance)
-        state_checker, motion_checker = StateChecker(si, free), MotionChecker(si, free)
-        si.setStateValidityChecker(state_checker)
-        si.setMotionValidator(motion_checker)
-        si.setup()
-        start, goal = si.allocState(), si.allocState()
-        start[0], start[1] = scenario.start
-        goal[0], goal[1] = scenario.goal
-        pdef = ob.ProblemDefinition(si)
-        pdef.setStartAndGoalStates(start, goal)
-        objective = ob.PathLengthOptimizationObjective(si)
-        pdef.setOptimizationObjective(objective)
+        ob, og, _, _, _ = _bindings()
+        si, checkers = _space_information(scenario, clearance, ompl_seed)
+        pdef, objective = _query(si, scenario.start, scenario.goal)
         planner = getattr(og, self.kind)(si)
         if self.configure is not None:
             self.configure(planner)
@@ -193,20 +169,134 @@ class OmplPlanner:
         data = ob.PlannerData(si)
         planner.getPlannerData(data)
         n = data.numVertices()
-        xy = np.array([(v[0], v[1]) for v in (data.getVertex(i).getState() for i in range(n))])
+        xy = np.array([_xy(data, i) for i in range(n)])
         edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
-        edges = edges.reshape(-1, 2)
-        weight = np.hypot(*(xy[edges[:, 0]] - xy[edges[:, 1]]).T)
-        graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
-        source, target = data.getStartIndex(0), data.getGoalIndex(0)
-        dist, previous = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
-        if not math.isfinite(dist[target]):
+        order = _shortest(xy, edges.reshape(-1, 2), data.getStartIndex(0), data.getGoalIndex(0))
+        if order is None:
             return None, "No solution"
-        order = [target]
-        while order[-1] != source:
-            order.append(int(previous[order[-1]]))
-        states = [data.getVertex(i).getState() for i in reversed(order)]
+        states = [data.getVertex(i).getState() for i in order]
         return og.PathGeometric(si, states), "Exact solution"
+
+
+def _space_information(scenario: Scenario, clearance: float, ompl_seed: int):
+    """OMPL reseeded, then the plane of `scenario`'s bounds with navopt's exact checks at
+    `clearance`: (SpaceInformation, its two checkers, kept alive beside it)."""
+    ob, _, ou, StateChecker, MotionChecker = _bindings()
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(ompl_seed)
+    ou.setLogLevel(level)
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    xmin, ymin, xmax, ymax = scenario.bounds
+    bounds.setLow(0, xmin)
+    bounds.setLow(1, ymin)
+    bounds.setHigh(0, xmax)
+    bounds.setHigh(1, ymax)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    free = SegmentTest(scenario, clearance)
+    checkers = StateChecker(si, free), MotionChecker(si, free)
+    si.setStateValidityChecker(checkers[0])
+    si.setMotionValidator(checkers[1])
+    si.setup()
+    return si, checkers
+
+
+def _query(si, start_xy, goal_xy):
+    """A problem definition from `start_xy` to `goal_xy` minimising path length, and its
+    objective."""
+    ob = _bindings()[0]
+    start, goal = si.allocState(), si.allocState()
+    start[0], start[1] = start_xy
+    goal[0], goal[1] = goal_xy
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start, goal)
+    objective = ob.PathLengthOptimizationObjective(si)
+    pdef.setOptimizationObjective(objective)
+    return pdef, objective
+
+
+def _shortest(xy: np.ndarray, edges: np.ndarray, source: int, target: int) -> list[int] | None:
+    """The vertices of the shortest path from `source` to `target` in the undirected graph of
+    `edges` ((m, 2) indices into `xy`), weighted by Euclidean length; None if none joins them."""
+    n = len(xy)
+    weight = np.hypot(*(xy[edges[:, 0]] - xy[edges[:, 1]]).T)
+    graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    dist, previous = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    if not math.isfinite(dist[target]):
+        return None
+    order = [target]
+    while order[-1] != source:
+        order.append(int(previous[order[-1]]))
+    return order[::-1]
+
+
+class Roadmap:
+    """OMPL's PRM* roadmap of one map, grown once and kept for every query (`query`).
+
+    Built from the scenario's own start and goal, then grown for `budget` in this thread (as
+    `ompl-prmstar` does for one query). A query clears only the query (`PRM::clearQuery`), so
+    OMPL keeps the roadmap; its solve that stops at once adds the new start and goal as
+    milestones joined to their roadmap neighbours by checked motions, and the answer is the
+    shortest path through the graph as it then is. The graph is mirrored here edge by edge, so
+    a query converts only its two new milestones, not the whole roadmap. Each query's
+    milestones stay in OMPL's roadmap, as in OMPL, so the answers depend on the order of the
+    queries (each is still checked exactly)."""
+
+    def __init__(self, scenario: Scenario, *, seed: int = 0, clearance: float = 0.0,
+                 budget: Budget):  # fmt: skip
+        ob, og, _, _, _ = _bindings()
+        self.si, self._checkers = _space_information(scenario, clearance, _ompl_seed(seed))
+        self._pdef, _ = _query(self.si, scenario.start, scenario.goal)
+        self.planner = og.PRMstar(self.si)
+        self.planner.setProblemDefinition(self._pdef)
+        self.planner.setup()
+        self.planner.solve(ob.plannerAlwaysTerminatingCondition())
+        self.stop = Stop(budget)
+        self.planner.growRoadmapPtc(ob.PlannerTerminationCondition(self.stop))
+        data = ob.PlannerData(self.si)
+        self.planner.getPlannerData(data)
+        n = data.numVertices()
+        self.xy = np.array([_xy(data, i) for i in range(n)]).reshape(-1, 2)
+        self.edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
+        self.edges = self.edges.reshape(-1, 2)
+        self._index = {xy: k for k, xy in enumerate(map(tuple, self.xy.tolist()))}
+
+    @property
+    def vertices(self) -> int:
+        return len(self.xy)
+
+    def query(self, start, goal) -> Planned:
+        """The shortest path from `start` to `goal` through the roadmap (no path: the start
+        alone, status "No solution" or OMPL's "Invalid start"/"Invalid goal")."""
+        ob, og, _, _, _ = _bindings()
+        self.planner.clearQuery()
+        self._pdef, _ = _query(self.si, start, goal)
+        self.planner.setProblemDefinition(self._pdef)
+        status = self.planner.solve(ob.plannerAlwaysTerminatingCondition()).asString()
+        unanswered = Planned(np.array([start], dtype=float), 0, status)
+        if status in ("Invalid start", "Invalid goal"):
+            return unanswered
+        data = ob.PlannerData(self.si)
+        self.planner.getPlannerData(data)
+        ends = (data.getStartIndex(0), data.getGoalIndex(0))
+        mine = {which: len(self.xy) + k for k, which in enumerate(ends)}  # the new milestones
+        added = [(mine[which], mine[j] if j in mine else self._index[_xy(data, j)])
+                 for which in ends for j in data.getEdges(which)]  # fmt: skip
+        self.xy = np.concatenate([self.xy, [_xy(data, which) for which in ends]])
+        self.edges = np.concatenate([self.edges, np.array(added, dtype=int).reshape(-1, 2)])
+        for which in ends:  # a later query's milestone may join these
+            self._index.setdefault(_xy(data, which), mine[which])
+        order = _shortest(self.xy, self.edges, *(mine[which] for which in ends))
+        if order is None:
+            return Planned(unanswered.points, 0, "No solution")
+        return Planned(self.xy[order], 0, "Exact solution")
+
+
+def _xy(data, vertex: int) -> tuple[float, float]:
+    state = data.getVertex(vertex).getState()
+    return state[0], state[1]
 
 
 def _positive(name: str, value) -> float:
