@@ -10,6 +10,7 @@ bounds), so a planner that slipped OMPL's own discretised check back in would fa
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -99,22 +100,25 @@ def test_a_prm_roadmap_is_grown_once_and_answers_each_query_from_it(monkeypatch)
     monkeypatch.setattr(ompl.SegmentTest, "__call__", counted)
     scenario = _scenario("env2")
     roadmap = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
-    built, grown = checks["n"], roadmap.stop.iterations
-    milestones = roadmap.planner.milestoneCount()
-    queries = [((5.0, 30.0), (35.0, 5.0)), ((20.0, 2.0), (20.0, 38.0))]
+    built, milestones = checks["n"], roadmap.planner.milestoneCount()
+    assert roadmap.stop.iterations == 300 and roadmap.vertices == milestones
+    queries = [((5.0, 30.0), (35.0, 5.0)), ((20.0, 2.0), (20.0, 38.0)), ((2.0, 2.0), (3.0, 3.0))]
     answers = []
-    for k, (start, goal) in enumerate(queries, start=1):
+    for start, goal in queries:
         checks["n"] = 0
         answer = roadmap.query(start, goal)
-        answers.append(answer.points)
         assert answer.status == "Exact solution"
-        assert checks["n"] < built / 5  # the new milestones' motions, not a new roadmap
-        assert roadmap.stop.iterations == grown == 300
-        assert roadmap.planner.milestoneCount() == roadmap.vertices == milestones + 2 * k
+        k = math.ceil(roadmap.K_CONSTANT * math.log(milestones + 2))
+        assert checks["n"] <= 2 + 2 * k < built / 20  # the ends' motions, not a new roadmap
+        assert roadmap.planner.milestoneCount() == roadmap.vertices == milestones
         assert np.array_equal(answer.points[[0, -1]], [start, goal])
         assert _shapely_clearance(scenario, answer.points) > 0
+        answers.append(answer.points)
+    assert len(answers[2]) == 2  # in sight of each other: the direct motion
     again = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
-    assert np.array_equal(again.query(*queries[0]).points, answers[0])  # the same seed
+    for start, goal in queries[::-1]:  # the same seed; the order of the queries does not matter
+        assert np.array_equal(again.query(start, goal).points, answers.pop())
+    assert again.query((15.0, 12.0), (35.0, 5.0)).status == "Invalid start"  # in an obstacle
 
 
 def test_the_simplified_path_is_reproducible_and_checked_again():

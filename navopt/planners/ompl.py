@@ -32,8 +32,9 @@ from collections.abc import Callable
 from functools import cache
 
 import numpy as np
-from scipy.sparse import coo_array
+from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from navopt.evaluation.metrics import clearance_inputs, polyline_clearance
 from navopt.planners import Budget, Planned, PlannerError
@@ -235,63 +236,98 @@ def _shortest(xy: np.ndarray, edges: np.ndarray, source: int, target: int) -> li
 class Roadmap:
     """OMPL's PRM* roadmap of one map, grown once and kept for every query (`query`).
 
-    Built from the scenario's own start and goal, then grown for `budget` in this thread (as
-    `ompl-prmstar` does for one query). A query clears only the query (`PRM::clearQuery`), so
-    OMPL keeps the roadmap; its solve that stops at once adds the new start and goal as
-    milestones joined to their roadmap neighbours by checked motions, and the answer is the
-    shortest path through the graph as it then is. The graph is mirrored here edge by edge, so
-    a query converts only its two new milestones, not the whole roadmap. Each query's
-    milestones stay in OMPL's roadmap, as in OMPL, so the answers depend on the order of the
-    queries (each is still checked exactly)."""
+    Built from the scenario's own start and goal, then grown for `budget` in this thread, as
+    `ompl-prmstar` does for one query. A query leaves the roadmap as it is: it joins the start,
+    then the goal, to their k nearest roadmap vertices by the motions navopt's exact check
+    accepts, with PRM*'s k = ceil((e + e/2) log n) for n vertices counting the new one (OMPL's
+    KStarStrategy), and takes the shortest path through the graph. OMPL's own way, a query
+    cleared with `PRM::clearQuery` and a solve that only adds the two milestones, leaves the
+    answer in OMPL's graph, and reading it back (`getPlannerData`) copies the whole roadmap:
+    25-50 ms at 1,000 milestones, which would time the bindings rather than the query. Here the
+    roadmap is read once, and the answers do not depend on the order of the queries."""
+
+    K_CONSTANT = math.e + math.e / 2  # PRM*'s kPRMConstant in the plane
 
     def __init__(self, scenario: Scenario, *, seed: int = 0, clearance: float = 0.0,
                  budget: Budget):  # fmt: skip
         ob, og, _, _, _ = _bindings()
-        self.si, self._checkers = _space_information(scenario, clearance, _ompl_seed(seed))
-        self._pdef, _ = _query(self.si, scenario.start, scenario.goal)
-        self.planner = og.PRMstar(self.si)
-        self.planner.setProblemDefinition(self._pdef)
+        si, checkers = _space_information(scenario, clearance, _ompl_seed(seed))
+        pdef, _ = _query(si, scenario.start, scenario.goal)
+        self.planner = og.PRMstar(si)
+        self.planner.setProblemDefinition(pdef)
         self.planner.setup()
         self.planner.solve(ob.plannerAlwaysTerminatingCondition())
         self.stop = Stop(budget)
         self.planner.growRoadmapPtc(ob.PlannerTerminationCondition(self.stop))
-        data = ob.PlannerData(self.si)
+        data = ob.PlannerData(si)
         self.planner.getPlannerData(data)
         n = data.numVertices()
         self.xy = np.array([_xy(data, i) for i in range(n)]).reshape(-1, 2)
-        self.edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
-        self.edges = self.edges.reshape(-1, 2)
-        self._index = {xy: k for k, xy in enumerate(map(tuple, self.xy.tolist()))}
+        edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
+        edges = edges.reshape(-1, 2)  # both directions: PRM's planner data is undirected
+        weight = np.hypot(*(self.xy[edges[:, 0]] - self.xy[edges[:, 1]]).T)
+        self.graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+        self.tree = cKDTree(self.xy)
+        self.free = checkers[1].free
+        self._keep = si, checkers  # OMPL's objects live as long as the planner
 
     @property
     def vertices(self) -> int:
         return len(self.xy)
 
+    def _nearest(self, xy, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The distances and indices of the roadmap vertices among the k nearest to `xy` when
+        the roadmap with the new vertex has `n`."""
+        k = min(math.ceil(self.K_CONSTANT * math.log(n)), self.vertices)
+        distances, near = self.tree.query(xy, k)
+        return np.atleast_1d(distances), np.atleast_1d(near)
+
+    def _joined(self, xy, near: np.ndarray) -> np.ndarray:
+        return np.array([j for j in near if self.free(*xy, *self.xy[j])], dtype=int)
+
     def query(self, start, goal) -> Planned:
         """The shortest path from `start` to `goal` through the roadmap (no path: the start
-        alone, status "No solution" or OMPL's "Invalid start"/"Invalid goal")."""
-        ob, og, _, _, _ = _bindings()
-        self.planner.clearQuery()
-        self._pdef, _ = _query(self.si, start, goal)
-        self.planner.setProblemDefinition(self._pdef)
-        status = self.planner.solve(ob.plannerAlwaysTerminatingCondition()).asString()
-        unanswered = Planned(np.array([start], dtype=float), 0, status)
-        if status in ("Invalid start", "Invalid goal"):
-            return unanswered
-        data = ob.PlannerData(self.si)
-        self.planner.getPlannerData(data)
-        ends = (data.getStartIndex(0), data.getGoalIndex(0))
-        mine = {which: len(self.xy) + k for k, which in enumerate(ends)}  # the new milestones
-        added = [(mine[which], mine[j] if j in mine else self._index[_xy(data, j)])
-                 for which in ends for j in data.getEdges(which)]  # fmt: skip
-        self.xy = np.concatenate([self.xy, [_xy(data, which) for which in ends]])
-        self.edges = np.concatenate([self.edges, np.array(added, dtype=int).reshape(-1, 2)])
-        for which in ends:  # a later query's milestone may join these
-            self._index.setdefault(_xy(data, which), mine[which])
-        order = _shortest(self.xy, self.edges, *(mine[which] for which in ends))
-        if order is None:
-            return Planned(unanswered.points, 0, "No solution")
-        return Planned(self.xy[order], 0, "Exact solution")
+        alone, status "No solution", or "Invalid start"/"Invalid goal" as OMPL says)."""
+        start, goal = tuple(map(float, start)), tuple(map(float, goal))
+        for name, xy in (("start", start), ("goal", goal)):
+            if not self.free(*xy, *xy):
+                return Planned(np.array([start]), 0, f"Invalid {name}")
+        n = self.vertices
+        starts = self._joined(start, self._nearest(start, n + 1)[1])
+        # the goal comes second, so the start may be one of its k nearest: a direct motion
+        k = math.ceil(self.K_CONSTANT * math.log(n + 2))
+        distances, near = self._nearest(goal, n + 2)
+        direct = math.dist(start, goal)
+        if len(near) < k or direct < distances[-1]:
+            near = near[: k - 1]
+            direct = direct if self.free(*start, *goal) else math.inf
+        else:
+            direct = math.inf
+        goals = self._joined(goal, near)
+        row = np.hypot(*(self.xy[starts] - start).T)  # the start as vertex n, edges out of it
+        graph = _with_source(self.graph, starts, row)
+        dist, previous = dijkstra(graph, indices=n, return_predecessors=True)
+        through = dist[goals] + np.hypot(*(self.xy[goals] - goal).T) if len(goals) else []
+        best = int(np.argmin(through)) if len(goals) else -1
+        if len(goals) and math.isfinite(through[best]) and through[best] < direct:
+            order = [int(goals[best])]
+            while order[-1] != n:
+                order.append(int(previous[order[-1]]))
+            points = [start, *self.xy[order[-2::-1]], goal]
+        elif math.isfinite(direct):
+            points = [start, goal]
+        else:
+            return Planned(np.array([start]), 0, "No solution")
+        return Planned(np.array(points, dtype=float), 0, "Exact solution")
+
+
+def _with_source(graph, targets: np.ndarray, weights: np.ndarray):
+    """`graph` (CSR, n × n) with a vertex n whose edges go out to `targets`: one row appended."""
+    n = graph.shape[0]
+    indptr = np.concatenate([graph.indptr, [graph.indptr[-1] + len(targets)]])
+    indices = np.concatenate([graph.indices, targets])
+    data = np.concatenate([graph.data, weights])
+    return csr_array((data, indices, indptr), shape=(n + 1, n + 1))
 
 
 def _xy(data, vertex: int) -> tuple[float, float]:
