@@ -15,7 +15,8 @@ held-out queries:
 - per-query solve: `navopt.solve(scenario.with_query(s, g), ALGO, seed=k)` with the paper's stop
   rule, on the first `--subsample` held-out queries only (a solve takes seconds);
 - tuned: `navopt.tuning.tune` on the training queries (ALGO, the seed), then one
-  `TunedMap.go` per query; one-off cost: the optimisation's wall time (`Tuning.time_s`);
+  `TunedMap.go` per query; one-off cost: the tuning's setup (the training queries' optima and
+  guides) and optimisation, up to its last generation;
 - defaults: the same `go` with `navopt.params.DEFAULT_PARAMS` clipped into the map's parameter
   bounds (what the `default` algorithm evaluates), no tuning;
 - PRM*: one `navopt.planners.ompl.Roadmap` grown for `--roadmap-budget` iterations from the
@@ -118,10 +119,17 @@ def _answers(scenario: Scenario, tuned: TunedField, warm, heldout) -> list[dict]
 
 
 def run_tuned(scenario, settings, train, heldout) -> dict:
-    tuning = tune(scenario, train, settings.algo, seed=settings.seed, stop=settings.stop_rule)
+    """One-off cost: from the call of `tune` to its last generation, so the setup (each
+    training query's optimum and per-goal precomputation) and the optimisation, not the judging
+    of the training answers after it (`Tuning.time_s`, the optimisation alone, is kept too)."""
+    generations = []
+    began = time.perf_counter()
+    tuning = tune(scenario, train, settings.algo, seed=settings.seed, stop=settings.stop_rule,
+                  progress=lambda _: generations.append(time.perf_counter()))  # fmt: skip
     return {
         "records": _answers(scenario, tuning.field, train[0], heldout),
-        "one_off_s": tuning.time_s,
+        "one_off_s": generations[-1] - began,
+        "optimisation_s": tuning.time_s,
         "params": tuning.field.params.to_dict(),
         "evaluations": tuning.field.evaluations,
     }

@@ -75,7 +75,8 @@ def test_the_fields_figures_equal_direct_tuning_and_queries(measured):
     tuned = [go(tuning.field, scenario, s, g) for s, g in heldout]
     _check(mq.figures(doc["methods"]["tuned"]), tuned)
     assert doc["methods"]["tuned"]["params"] == tuning.field.params.to_dict()
-    assert mq.figures(doc["methods"]["tuned"])["one_off_s"] > 0
+    one_off = mq.figures(doc["methods"]["tuned"])["one_off_s"]
+    assert one_off >= doc["methods"]["tuned"]["optimisation_s"] > 0  # the setup too
     # the untuned field is what the `default` algorithm evaluates, one query at a time
     defaults = [solve(scenario.with_query(s, g), "default").to_dict() for s, g in heldout]
     _check(mq.figures(doc["methods"]["defaults"]), defaults)
