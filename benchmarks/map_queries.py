@@ -60,7 +60,7 @@ from navopt.planners import Budget, plan
 from navopt.planners.ompl import Roadmap
 from navopt.scenario import Scenario
 from navopt.solver import solve
-from navopt.tuning import TunedField, draw_split, fingerprint, tune
+from navopt.tuning import TunedField, TuningError, draw_split, fingerprint, tune
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import real_maps  # noqa: E402  (beside this script)
@@ -305,7 +305,10 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, scenario in scenarios(names, args.map, args.seed, pathlib.Path(tmp)).items():
-            rows += table_rows(measure_map(name, scenario, settings, args.out, methods))
+            try:
+                rows += table_rows(measure_map(name, scenario, settings, args.out, methods))
+            except TuningError as exc:  # no room for the queries: the other maps still run
+                print(f"{name}: skipped: {exc}", file=sys.stderr)
     text = f"{HEADER}\n" + "\n".join(rows) + "\n"
     write_text(args.out / "table.md", text)
     print(text)
