@@ -10,6 +10,7 @@ bounds), so a planner that slipped OMPL's own discretised check back in would fa
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -84,6 +85,40 @@ def test_the_same_seed_gives_the_same_path_and_another_seed_another(planner):
     assert np.array_equal(first.path, again.path)
     assert first.iterations == again.iterations <= 400  # RRT-Connect stops at its first path
     assert first.path.shape != other.path.shape or not np.array_equal(first.path, other.path)
+
+
+def test_a_prm_roadmap_is_grown_once_and_answers_each_query_from_it(monkeypatch):
+    from navopt.planners import ompl
+
+    checks = {"n": 0}
+    exact = ompl.SegmentTest.__call__
+
+    def counted(self, *segment):
+        checks["n"] += 1
+        return exact(self, *segment)
+
+    monkeypatch.setattr(ompl.SegmentTest, "__call__", counted)
+    scenario = _scenario("env2")
+    roadmap = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
+    built, milestones = checks["n"], roadmap.planner.milestoneCount()
+    assert roadmap.stop.iterations == 300 and roadmap.vertices == milestones
+    queries = [((5.0, 30.0), (35.0, 5.0)), ((20.0, 2.0), (20.0, 38.0)), ((2.0, 2.0), (3.0, 3.0))]
+    answers = []
+    for start, goal in queries:
+        checks["n"] = 0
+        answer = roadmap.query(start, goal)
+        assert answer.status == "Exact solution"
+        k = math.ceil(roadmap.K_CONSTANT * math.log(milestones + 2))
+        assert checks["n"] <= 2 + 2 * k < built / 20  # the ends' motions, not a new roadmap
+        assert roadmap.planner.milestoneCount() == roadmap.vertices == milestones
+        assert np.array_equal(answer.points[[0, -1]], [start, goal])
+        assert _shapely_clearance(scenario, answer.points) > 0
+        answers.append(answer.points)
+    assert len(answers[2]) == 2  # in sight of each other: the direct motion
+    again = ompl.Roadmap(scenario, seed=3, budget=Budget(iterations=300))
+    for start, goal in queries[::-1]:  # the same seed; the order of the queries does not matter
+        assert np.array_equal(again.query(start, goal).points, answers.pop())
+    assert again.query((15.0, 12.0), (35.0, 5.0)).status == "Invalid start"  # in an obstacle
 
 
 def test_the_simplified_path_is_reproducible_and_checked_again():

@@ -34,8 +34,9 @@ from collections.abc import Callable
 from functools import cache
 
 import numpy as np
-from scipy.sparse import coo_array
+from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from navopt.evaluation.metrics import clearance_inputs, polyline_clearance
 from navopt.planners import Budget, Planned, PlannerError
@@ -136,33 +137,9 @@ class OmplPlanner:
         self, scenario: Scenario, *, seed: int, clearance: float, budget: Budget, simplify: bool
     ) -> Planned:
         ompl_seed = _ompl_seed(seed)
-        ob, og, ou, StateChecker, MotionChecker = _bindings()
-        level = ou.getLogLevel()
-        ou.setLogLevel(ou.LogLevel.LOG_NONE)
-        ou.RNG.setSeed(ompl_seed)
-        ou.setLogLevel(level)
-
-        space = ob.RealVectorStateSpace(2)
-        bounds = ob.RealVectorBounds(2)
-        xmin, ymin, xmax, ymax = scenario.bounds
-        bounds.setLow(0, xmin)
-        bounds.setLow(1, ymin)
-        bounds.setHigh(0, xmax)
-        bounds.setHigh(1, ymax)
-        space.setBounds(bounds)
-        si = ob.SpaceInformation(space)
-        free = SegmentTest(scenario, clearance)
-        state_checker, motion_checker = StateChecker(si, free), MotionChecker(si, free)
-        si.setStateValidityChecker(state_checker)
-        si.setMotionValidator(motion_checker)
-        si.setup()
-        start, goal = si.allocState(), si.allocState()
-        start[0], start[1] = scenario.start
-        goal[0], goal[1] = scenario.goal
-        pdef = ob.ProblemDefinition(si)
-        pdef.setStartAndGoalStates(start, goal)
-        objective = ob.PathLengthOptimizationObjective(si)
-        pdef.setOptimizationObjective(objective)
+        ob, og, _, _, _ = _bindings()
+        si, checkers = _space_information(scenario, clearance, ompl_seed)
+        pdef, objective = _query(si, scenario.start, scenario.goal)
         planner = getattr(og, self.kind)(si)
         if self.configure is not None:
             self.configure(planner)
@@ -195,20 +172,169 @@ class OmplPlanner:
         data = ob.PlannerData(si)
         planner.getPlannerData(data)
         n = data.numVertices()
-        xy = np.array([(v[0], v[1]) for v in (data.getVertex(i).getState() for i in range(n))])
+        xy = np.array([_xy(data, i) for i in range(n)])
         edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
-        edges = edges.reshape(-1, 2)
-        weight = np.hypot(*(xy[edges[:, 0]] - xy[edges[:, 1]]).T)
-        graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
-        source, target = data.getStartIndex(0), data.getGoalIndex(0)
-        dist, previous = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
-        if not math.isfinite(dist[target]):
+        order = _shortest(xy, edges.reshape(-1, 2), data.getStartIndex(0), data.getGoalIndex(0))
+        if order is None:
             return None, "No solution"
-        order = [target]
-        while order[-1] != source:
-            order.append(int(previous[order[-1]]))
-        states = [data.getVertex(i).getState() for i in reversed(order)]
+        states = [data.getVertex(i).getState() for i in order]
         return og.PathGeometric(si, states), "Exact solution"
+
+
+def _space_information(scenario: Scenario, clearance: float, ompl_seed: int):
+    """OMPL reseeded, then the plane of `scenario`'s bounds with navopt's exact checks at
+    `clearance`: (SpaceInformation, its two checkers, kept alive beside it)."""
+    ob, _, ou, StateChecker, MotionChecker = _bindings()
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(ompl_seed)
+    ou.setLogLevel(level)
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    xmin, ymin, xmax, ymax = scenario.bounds
+    bounds.setLow(0, xmin)
+    bounds.setLow(1, ymin)
+    bounds.setHigh(0, xmax)
+    bounds.setHigh(1, ymax)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    free = SegmentTest(scenario, clearance)
+    checkers = StateChecker(si, free), MotionChecker(si, free)
+    si.setStateValidityChecker(checkers[0])
+    si.setMotionValidator(checkers[1])
+    si.setup()
+    return si, checkers
+
+
+def _query(si, start_xy, goal_xy):
+    """A problem definition from `start_xy` to `goal_xy` minimising path length, and its
+    objective."""
+    ob = _bindings()[0]
+    start, goal = si.allocState(), si.allocState()
+    start[0], start[1] = start_xy
+    goal[0], goal[1] = goal_xy
+    pdef = ob.ProblemDefinition(si)
+    pdef.setStartAndGoalStates(start, goal)
+    objective = ob.PathLengthOptimizationObjective(si)
+    pdef.setOptimizationObjective(objective)
+    return pdef, objective
+
+
+def _shortest(xy: np.ndarray, edges: np.ndarray, source: int, target: int) -> list[int] | None:
+    """The vertices of the shortest path from `source` to `target` in the undirected graph of
+    `edges` ((m, 2) indices into `xy`), weighted by Euclidean length; None if none joins them."""
+    n = len(xy)
+    weight = np.hypot(*(xy[edges[:, 0]] - xy[edges[:, 1]]).T)
+    graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    dist, previous = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    if not math.isfinite(dist[target]):
+        return None
+    order = [target]
+    while order[-1] != source:
+        order.append(int(previous[order[-1]]))
+    return order[::-1]
+
+
+class Roadmap:
+    """OMPL's PRM* roadmap of one map, grown once and kept for every query (`query`).
+
+    Built from the scenario's own start and goal, then grown for `budget` in this thread, as
+    `ompl-prmstar` does for one query. A query leaves the roadmap as it is: it joins the start,
+    then the goal, to their k nearest roadmap vertices by the motions navopt's exact check
+    accepts, with PRM*'s k = ceil((e + e/2) log n) for n vertices counting the new one (OMPL's
+    KStarStrategy), and takes the shortest path through the graph. OMPL's own way, a query
+    cleared with `PRM::clearQuery` and a solve that only adds the two milestones, leaves the
+    answer in OMPL's graph, and reading it back (`getPlannerData`) copies the whole roadmap:
+    25-50 ms at 1,000 milestones, which would time the bindings rather than the query. Here the
+    roadmap is read once, and the answers do not depend on the order of the queries."""
+
+    K_CONSTANT = math.e + math.e / 2  # PRM*'s kPRMConstant in the plane
+
+    def __init__(self, scenario: Scenario, *, seed: int = 0, clearance: float = 0.0,
+                 budget: Budget):  # fmt: skip
+        ob, og, _, _, _ = _bindings()
+        si, checkers = _space_information(scenario, clearance, _ompl_seed(seed))
+        pdef, _ = _query(si, scenario.start, scenario.goal)
+        self.planner = og.PRMstar(si)
+        self.planner.setProblemDefinition(pdef)
+        self.planner.setup()
+        self.planner.solve(ob.plannerAlwaysTerminatingCondition())
+        self.stop = Stop(budget)
+        self.planner.growRoadmapPtc(ob.PlannerTerminationCondition(self.stop))
+        data = ob.PlannerData(si)
+        self.planner.getPlannerData(data)
+        n = data.numVertices()
+        self.xy = np.array([_xy(data, i) for i in range(n)]).reshape(-1, 2)
+        edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
+        edges = edges.reshape(-1, 2)  # both directions: PRM's planner data is undirected
+        weight = np.hypot(*(self.xy[edges[:, 0]] - self.xy[edges[:, 1]]).T)
+        self.graph = coo_array((weight, (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+        self.tree = cKDTree(self.xy)
+        self.free = checkers[1].free
+        self._keep = si, checkers  # OMPL's objects live as long as the planner
+
+    @property
+    def vertices(self) -> int:
+        return len(self.xy)
+
+    def _nearest(self, xy, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The distances and indices of the roadmap vertices among the k nearest to `xy` when
+        the roadmap with the new vertex has `n`."""
+        k = min(math.ceil(self.K_CONSTANT * math.log(n)), self.vertices)
+        distances, near = self.tree.query(xy, k)
+        return np.atleast_1d(distances), np.atleast_1d(near)
+
+    def _joined(self, xy, near: np.ndarray) -> np.ndarray:
+        return np.array([j for j in near if self.free(*xy, *self.xy[j])], dtype=int)
+
+    def query(self, start, goal) -> Planned:
+        """The shortest path from `start` to `goal` through the roadmap (no path: the start
+        alone, status "No solution", or "Invalid start"/"Invalid goal" as OMPL says)."""
+        start, goal = tuple(map(float, start)), tuple(map(float, goal))
+        for name, xy in (("start", start), ("goal", goal)):
+            if not self.free(*xy, *xy):
+                return Planned(np.array([start]), 0, f"Invalid {name}")
+        n = self.vertices
+        starts = self._joined(start, self._nearest(start, n + 1)[1])
+        # the goal comes second, so the start may be one of its k nearest: a direct motion
+        k = math.ceil(self.K_CONSTANT * math.log(n + 2))
+        distances, near = self._nearest(goal, n + 2)
+        direct = math.dist(start, goal)
+        if len(near) < k or direct < distances[-1]:
+            near = near[: k - 1]
+            direct = direct if self.free(*start, *goal) else math.inf
+        else:
+            direct = math.inf
+        goals = self._joined(goal, near)
+        row = np.hypot(*(self.xy[starts] - start).T)  # the start as vertex n, edges out of it
+        graph = _with_source(self.graph, starts, row)
+        dist, previous = dijkstra(graph, indices=n, return_predecessors=True)
+        through = dist[goals] + np.hypot(*(self.xy[goals] - goal).T) if len(goals) else []
+        best = int(np.argmin(through)) if len(goals) else -1
+        if len(goals) and math.isfinite(through[best]) and through[best] < direct:
+            order = [int(goals[best])]
+            while order[-1] != n:
+                order.append(int(previous[order[-1]]))
+            points = [start, *self.xy[order[-2::-1]], goal]
+        elif math.isfinite(direct):
+            points = [start, goal]
+        else:
+            return Planned(np.array([start]), 0, "No solution")
+        return Planned(np.array(points, dtype=float), 0, "Exact solution")
+
+
+def _with_source(graph, targets: np.ndarray, weights: np.ndarray):
+    """`graph` (CSR, n × n) with a vertex n whose edges go out to `targets`: one row appended."""
+    n = graph.shape[0]
+    indptr = np.concatenate([graph.indptr, [graph.indptr[-1] + len(targets)]])
+    indices = np.concatenate([graph.indices, targets])
+    data = np.concatenate([graph.data, weights])
+    return csr_array((data, indices, indptr), shape=(n + 1, n + 1))
+
+
+def _xy(data, vertex: int) -> tuple[float, float]:
+    state = data.getVertex(vertex).getState()
+    return state[0], state[1]
 
 
 def _positive(name: str, value) -> float:
