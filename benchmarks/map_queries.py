@@ -105,10 +105,12 @@ def _record(doc: dict, latency_s: float) -> dict:
 
 
 def defaults_field(scenario: Scenario) -> TunedField:
-    """The untuned field: DEFAULT_PARAMS clipped into the map's bounds, as `default` evaluates."""
+    """The untuned field: DEFAULT_PARAMS clipped into the map's bounds, as `default` evaluates,
+    answering queries on the model's query options as a tuned field does (its guide's grid)."""
     row = np.clip(DEFAULT_PARAMS.to_array(), scenario.lower, scenario.upper)
     return TunedField(params=FieldParams.from_array(row), model=scenario.model,
                       fingerprint=fingerprint(scenario), scenario=scenario.name,
+                      model_options=scenario.field_model.query_options,
                       algorithm="default")  # fmt: skip
 
 
