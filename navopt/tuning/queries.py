@@ -26,7 +26,8 @@ from navopt.scenario import Scenario
 from navopt.tuning.errors import TuningError
 
 MAX_QUERIES = 100_000  # per draw or file: each is navigated once per evaluation
-_ROUNDS = 200  # candidate batches drawn before giving up: a bounded time on a map with no room
+_ROUNDS = 2000  # candidate batches drawn before giving up: a bounded time on a map with no room
+# (a tenth of that left ROS map_circular, 5 % of its bounds free, short of 50 queries)
 
 
 class FreeSpace:
