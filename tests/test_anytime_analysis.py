@@ -405,3 +405,28 @@ def test_a_store_without_histories_is_refused(tmp_path):
     with pytest.raises(StudyError, match="failed.db: no run to analyse"):
         write_anytime(path, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_iohinspector_reads_the_exported_runs_back(store, tmp_path):
+    """The IOHprofiler folder as the IOH project's own Python reader (iohinspector) loads it:
+    every stored run, with the evaluations and best-so-far values ioh logged."""
+    from iohinspector import DataManager
+
+    write_anytime(store, tmp_path / "out", budgets=(100,), ioh=True)
+    manager = DataManager()
+    manager.add_folder(str(tmp_path / "out" / "ioh"))
+    overview = manager.overview
+    assert overview.height == 12 and manager.dimensions == (7,)
+    assert set(overview["algorithm_name"]) == {"ga", "sa", "hgsa"}
+    loaded = manager.load(monotonic=False, include_meta_data=True)
+    exported = _ioh_runs(tmp_path / "out" / "ioh")
+    for (algorithm, function), runs in exported.items():
+        mine = loaded.filter(
+            (loaded["algorithm_name"] == algorithm) & (loaded["function_name"] == function)
+        )
+        ids = sorted(set(mine["data_id"]))
+        assert len(ids) == len(runs) == 2
+        for data_id, (_, dat) in zip(ids, runs, strict=True):
+            run = mine.filter(mine["data_id"] == data_id).sort("evaluations")
+            assert run["evaluations"].to_list() == [e for e, _ in dat]
+            assert run["raw_y"].to_list() == pytest.approx([y for _, y in dat], abs=1e-9)
