@@ -202,3 +202,30 @@ def test_a_tuned_field_is_refused_for_the_map_with_another_robot_radius():
     body = Scenario.from_dict({**env2.to_dict(), "robot_radius": 0.1})
     assert fingerprint(env2) != fingerprint(body)
     assert fingerprint(env2) == fingerprint(Scenario.from_dict(env2.to_dict()))
+
+
+def test_a_goal_no_grid_node_reaches_gives_a_blocked_guide_not_an_error():
+    """A goal deep in a slot narrower than the finest guide cell: no free node inside its front
+    circle, so the marching has no zero contour; the guide is BLOCKED and the robot heads for
+    the goal as off the grid, instead of skfmm raising."""
+    slot = Scenario.from_dict(
+        {
+            "name": "slot",
+            "bounds": [0, 0, 10, 10],
+            "start": [2, 5],
+            "goal": [7, 5],
+            "tolerance": 0.05,
+            "model": "guided",
+            "model_options": {"cells": 32},
+            "obstacles": [
+                [[6, 4], [9, 4], [9, 4.9985], [6, 4.9985]],
+                [[6, 5.0015], [9, 5.0015], [9, 6], [6, 6]],
+            ],
+        }
+    )
+    guide = guide_of(slot)
+    assert guide.times.shape[1:] == (2048, 2048)  # refined from 32 to the default's finest
+    assert (guide.times >= 1e11).all()
+    path = navigate(slot, FieldParams.from_array(np.clip(DEFAULT_PARAMS.to_array(),
+                                                         slot.lower, slot.upper)))  # fmt: skip
+    assert path.steps > 0

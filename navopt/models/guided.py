@@ -119,7 +119,7 @@ class Guide:
         margin = float(self.margins[level])
         if ("time", margin) not in self.solved:
             speed = np.clip((self.clearance / margin) ** 2, SPEED_FLOOR, 1.0)
-            solution = skfmm.travel_time(self.phi, speed, dx=self.spacing[::-1])
+            solution = _marched(skfmm.travel_time, self.phi, speed, dx=self.spacing[::-1])
             self.solved["time", margin] = _filled(solution, self.phi)
         return self.solved["time", margin]
 
@@ -144,7 +144,7 @@ class Guide:
     @property
     def distance(self) -> np.ndarray:
         if "distance" not in self.solved:
-            solution = skfmm.distance(self.phi, dx=self.spacing[::-1])
+            solution = _marched(skfmm.distance, self.phi, dx=self.spacing[::-1])
             self.solved["distance"] = _spread(_filled(solution, self.phi) + self.radius)
         return self.solved["distance"]
 
@@ -164,7 +164,7 @@ class Guide:
                 np.ascontiguousarray(self.phi.data[window]),
                 mask=np.ascontiguousarray(np.ma.getmaskarray(self.phi)[window]),
             )
-            band = skfmm.distance(phi, dx=self.spacing[::-1], narrow=self.near)
+            band = _marched(skfmm.distance, phi, dx=self.spacing[::-1], narrow=self.near)
             part = _filled(band, phi) + self.radius
             part[np.ma.getmaskarray(band) & ~np.ma.getmaskarray(phi)] = UNKNOWN
             values = np.full(self.phi.shape, UNKNOWN)
@@ -247,7 +247,10 @@ def _build(
         grid, clearance, parts = room.grid(cells)
         # The front starts on a circle inside the goal's Tol disc, at least a cell wide.
         radius = max(arrival, 1.5 * max(grid.hx, grid.hy))
-        if cells == base << REFINEMENTS or _joined(grid, parts, start, goal, radius):
+        # a coarse base may refine as far as the default's finest grid
+        if cells >= max(base, GUIDE_CELLS) << REFINEMENTS or _joined(
+            grid, parts, start, goal, radius
+        ):
             break
         if cells == base and free_part(bounds, room.blocked, start, goal) is None:
             break  # no finer grid joins what the exact free region does not
@@ -295,6 +298,16 @@ def _window(shape, origin, spacing, xy, radius) -> tuple[slice, slice]:
         slice(max(int((c - radius - o) / h) - 1, 0), min(int((c + radius - o) / h) + 2, n))
         for c, o, h, n in zip(xy[::-1], origin[::-1], spacing[::-1], shape, strict=True)
     )
+
+
+def _marched(solver, phi, *args, **kwargs):
+    """`solver(phi, ...)` (skfmm), or phi all masked where no free node lies inside the goal's
+    front circle (a goal no grid node reaches, in a passage narrower than the finest cell):
+    nothing reaches the goal, so every node is BLOCKED."""
+    inside = np.ma.filled(phi < 0, False)
+    if not inside.any():
+        return np.ma.masked_all(phi.shape)
+    return solver(phi, *args, **kwargs)
 
 
 def _filled(solution, phi) -> np.ndarray:
