@@ -7,7 +7,10 @@ For env2 (paper model) and the maze (guided model, the 128-node guide of a tunin
 after every level is solved), populations of 1, 4 and 50 rows drawn uniformly in the bounds are
 evaluated on the same queries by `[evaluate(case, X) for case in cases]` and by
 `evaluate_queries(cases, X)` (the results are equal to the bit: tests/test_guide_queries.py).
-Printed: the best of `--repeat` wall times of each, in ms, and their ratio.
+Printed: the best of `--repeat` wall times of each, in ms, and their ratio. Populations of
+fewer than PARALLEL_ROWS rows take a serial batch per query either way (measured beside another
+process: 20 queries × 1 row on env2 took 7.2 ms in one parallel batch against 2.1 ms serially),
+so those rows compare the same code.
 """
 
 from __future__ import annotations

@@ -636,7 +636,7 @@ class GuidedModel(FieldModel):
         return _checked(scenario, X, s, _navigate(scenario, X, s))
 
     def navigate_queries(self, cases, X, escape):
-        if len(cases) * len(X) < PARALLEL_ROWS:
+        if len(X) < PARALLEL_ROWS:  # small populations: a serial batch per query is faster
             return super().navigate_queries(cases, X, escape)
         out = []
         for chunk in query_chunks(cases, X):

@@ -236,7 +236,7 @@ class PaperModel(FieldModel):
         return serial(navigate_into, scenario, row, inputs(scenario, escape))
 
     def navigate_queries(self, cases, X, escape):
-        if len(cases) * len(X) < PARALLEL_ROWS:
+        if len(X) < PARALLEL_ROWS:  # small populations: a serial batch per query is faster
             return super().navigate_queries(cases, X, escape)
         s = inputs(cases[0], escape)  # the map's; each query brings its start and goal
         out = []
