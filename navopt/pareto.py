@@ -33,12 +33,11 @@ from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
 from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import OBJECTIVE_NAMES
-from navopt.models.base import D_MIN_FLOOR
 from navopt.params import FieldParams
 from navopt.registry import PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import Progress, RunRecord, optimise
-from navopt.study.hypervolume import normalised_hypervolume
+from navopt.study.hypervolume import normalised_hypervolume, reference_point
 
 PARETO_STOP = StopRule(max_evals=10_000)  # a front needs a budget: NSGA-II rarely stalls
 
@@ -110,12 +109,6 @@ class ParetoStudy:
 
 
 # --------------------------------------------------------------------------------------------
-
-
-def reference_point(scenario: Scenario) -> np.ndarray:
-    """The fixed hypervolume reference point of `scenario` (see the module docstring)."""
-    step_hi = scenario.param_bounds["step"][1]
-    return np.array([scenario.max_steps * step_hi, float(scenario.max_steps), 1.0 / D_MIN_FLOOR])
 
 
 def hypervolume(objectives, reference) -> float:

@@ -20,7 +20,16 @@ import numpy as np
 from pymoo.indicators.hv import HV
 from pymoo.util.nds.non_dominated_sorting import find_non_dominated
 
+from navopt.models.base import D_MIN_FLOOR
 from navopt.study.anytime import anytime
+
+
+def reference_point(scenario) -> np.ndarray:
+    """The fixed hypervolume reference point of `scenario`: the most length (max_steps of the
+    largest step), reversals (max_steps) and 1/d_min (1/D_MIN_FLOOR) any path can have, so it
+    bounds every feasible path (navopt.pareto's module docstring)."""
+    step_hi = scenario.param_bounds["step"][1]
+    return np.array([scenario.max_steps * step_hi, float(scenario.max_steps), 1.0 / D_MIN_FLOOR])
 
 
 def normalised_hypervolume(objectives, reference) -> float:

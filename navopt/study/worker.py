@@ -15,11 +15,10 @@ import numpy as np
 
 from navopt.algorithms.termination import StopRule
 from navopt.evaluation.problem import OBJECTIVE_NAMES, NavigationProblem, evaluate
-from navopt.pareto import reference_point
 from navopt.registry import ShadowedPluginWarning, load_plugin
 from navopt.scenario import Scenario
 from navopt.solver import solve
-from navopt.study.hypervolume import HypervolumeTrace
+from navopt.study.hypervolume import HypervolumeTrace, reference_point
 from navopt.tuning import tune
 
 _warmed = False
