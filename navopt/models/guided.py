@@ -131,15 +131,15 @@ class Guide:
         return self.solved["times"]
 
     def times_for(self, d2) -> tuple[np.ndarray, np.ndarray]:
-        """(times, levels) holding the levels that rows of these D2 values follow, in order: all
-        of them once all are solved, else only those (`margin_level` picks the same level from
-        either, since the levels it would prefer are among them)."""
-        if "times" in self.solved:
-            return self.solved["times"], self.levels
-        used = sorted({margin_level(float(v), self.levels) for v in np.atleast_1d(d2)})
-        if len(used) == len(self.levels):
-            return self.times, self.levels
-        return np.stack([self.time(k) for k in used]), self.levels[used]
+        """(times, levels) for rows of these D2 values: the one level they all follow, as a
+        view, if they follow one (a query's single row), else every level (a population uses
+        most of them; `margin_level` picks the same level from either)."""
+        if "times" not in self.solved:
+            used = {margin_level(float(v), self.levels) for v in np.atleast_1d(d2)}
+            if len(used) == 1:
+                (k,) = used
+                return self.time(k)[None], self.levels[[k]]
+        return self.times, self.levels
 
     @property
     def distance(self) -> np.ndarray:
