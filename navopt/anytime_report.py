@@ -56,6 +56,28 @@ class Profile:
     best: np.ndarray  # non-increasing
     params: tuple[float, ...]  # the run's final parameters (PARAM_NAMES order)
 
+    @classmethod
+    def of(cls, row: Mapping[str, Any], points: Iterable, record: str) -> Profile:
+        """The profile of a stored run (`row`) from its `record` (the name its errors give):
+        `points` yields (evaluations, value) pairs, read here, the best so far their running
+        minimum; StudyError if the record or the run's params cannot be read."""
+        try:
+            pairs = [(int(e), float(v)) for e, v in points]
+            return cls(
+                scenario=row["scenario"],
+                algorithm=row["algorithm"],
+                run=int(row["run"]),
+                seed=int(row["seed"]),
+                evaluations=np.array([e for e, _ in pairs], dtype=np.int64),
+                best=np.minimum.accumulate(np.array([v for _, v in pairs], dtype=float)),
+                params=tuple(float(row["result"]["params"][n]) for n in PARAM_NAMES),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise StudyError(
+                f"run {row['scenario']}/{row['algorithm']}/{row['run']}: its result's {record} "
+                f"or params cannot be read ({type(exc).__name__}: {exc})"
+            ) from None
+
     @property
     def length(self) -> int:
         """Evaluations the run used."""
@@ -90,26 +112,8 @@ def runtime_profile(rows: Iterable[Mapping[str, Any]]) -> list[Profile]:
             continue
         if result.get("multi_objective"):  # its history is of length, not eq. 12 (navopt bench)
             continue
-        try:
-            best = np.array([_real(h["best"]) for h in history])
-            evaluations = np.array([int(h["evaluations"]) for h in history])
-            params = tuple(float(result["params"][n]) for n in PARAM_NAMES)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise StudyError(
-                f"run {row['scenario']}/{row['algorithm']}/{row['run']}: its result's history "
-                f"or params cannot be read ({type(exc).__name__}: {exc})"
-            ) from None
-        out.append(
-            Profile(
-                scenario=row["scenario"],
-                algorithm=row["algorithm"],
-                run=int(row["run"]),
-                seed=int(row["seed"]),
-                evaluations=evaluations,
-                best=np.minimum.accumulate(best),
-                params=params,
-            )
-        )
+        points = ((h["evaluations"], _real(h["best"])) for h in history)
+        out.append(Profile.of(row, points, "history"))
     return out
 
 

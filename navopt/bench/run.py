@@ -22,7 +22,6 @@ from navopt.anytime_report import (
 )
 from navopt.bench.suite import Suite
 from navopt.files import write_text
-from navopt.params import PARAM_NAMES
 from navopt.study import StudyDefinition, StudyOutcome, StudyStore, run_study
 from navopt.study.definition import StudyError
 
@@ -79,18 +78,8 @@ def hypervolume_profiles(rows: Iterable[Mapping[str, Any]]) -> list[Profile]:
         record = row.get("hypervolume")
         if row["status"] != "ok" or not record:
             continue
-        result = row.get("result") or {}
-        out.append(
-            Profile(
-                scenario=row["scenario"],
-                algorithm=row["algorithm"],
-                run=int(row["run"]),
-                seed=int(row["seed"]),
-                evaluations=np.array([int(e) for e, _ in record]),
-                best=np.minimum.accumulate([1.0 - float(h) for _, h in record]),
-                params=tuple(float(result["params"][n]) for n in PARAM_NAMES),
-            )
-        )
+        losses = ((e, 1.0 - float(h)) for e, h in record)
+        out.append(Profile.of(row, losses, "hypervolume"))
     return out
 
 
