@@ -655,7 +655,11 @@ def test_the_outline_verdicts_agree_with_shapely(path, c):
     for u in range(0, n, max(1, n // 100)):
         dist[:] = np.inf
         dist[u] = 0.0  # as if u were settled first: every tangent candidate is shorter
-        near, _ = optimum._shorter_tangents(u, points, unit_before, unit_after, done, dist, cells)
+        near, through = np.empty(n, dtype=np.int64), np.empty(n)
+        m = optimum._shorter_tangents(
+            u, points, unit_before, unit_after, done, dist, np.zeros(n), cells, near, through
+        )
+        near = near[:m]
         seen = optimum._visibility(
             u, near, points, region.before, region.after, unit_before, unit_after, *region.outline
         )
@@ -685,3 +689,16 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     assert out["optimal_length_same_clearance"] is None and out["reference_clearance"] is None
     moved = against_optimum(s, np.array([s.start, (3.0, 2.5)]), 1.5, arrived=False)
     assert moved["reference_clearance"] is not None  # a real path that failed keeps its own
+
+
+def test_a_heap_that_grows_gives_the_same_optimum(monkeypatch):
+    """`_search`'s heap starts with room for a few entries per point and doubles when a settled
+    point's edges might not fit: from room for 16 entries it grows many times, to the same path."""
+    from navopt.geometry import optimum
+
+    s = Scenario.load(SCENARIOS / "maze.json")
+    roomy = shortest_path(s, 0.1, arrival=s.tolerance)
+    optimum._solve.cache_clear()
+    monkeypatch.setattr(optimum, "_HEAP_ROOM", 0)
+    grown = shortest_path(s, 0.1, arrival=s.tolerance)
+    assert grown.length == roomy.length and np.array_equal(grown.points, roomy.points)

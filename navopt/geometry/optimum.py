@@ -5,9 +5,11 @@ A shortest path among polygons bends only at convex obstacle vertices and leaves
 line tangent to the obstacle there, so the graph's nodes are start, goal and the convex outline
 vertices (a hole ring's are the hole polygon's reflex ones), and only tangent segments are tested
 for visibility. A* (the straight distance to the goal is a consistent heuristic) builds the graph
-lazily: a vertex's tangent segments are found when it is settled, and only those that would
-shorten a path are tested, first against a grid of the free region's outline edges (a certain
-proper crossing rejects a segment), then by `shapely.covers`; it stops when the goal is settled.
+lazily, in one compiled loop: a vertex's tangent segments are found when it is settled, and only
+those that would shorten a path, and through which a path could beat the goal's best so far, are
+tested against a grid of the free region's outline edges (a certain proper crossing rejects a
+segment); the few that rounding leaves open are pushed unverified and go to `shapely.covers` only
+if they are popped. It stops when the goal is settled.
 That gives the exact optimum of the polygonal free region, the same as Dijkstra on the whole
 tangent graph, without its N × N arrays (the 4,304-edge city of benchmarks/city.py at c = 0.5
 has 38,000 outline vertices).
@@ -29,7 +31,6 @@ path stops within Tol of it), so there the goal needs only to be outside the obs
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -256,10 +257,11 @@ def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...
 
 
 def _search(points: np.ndarray, region: _Region) -> list[int] | None:
-    """A* from point 0 to point 1 over the tangent visibility graph, built lazily: a point's edges
-    are found when it is settled, and only those that would shorten a path are tested for
-    visibility against a grid of the free region's outline (`_visibility`); the few it cannot
-    decide with certainty go to `shapely.covers`. The Euclidean distance to the goal is
+    """A* from point 0 to point 1 over the tangent visibility graph, built lazily (`_astar`): a
+    point's edges are found when it is settled, and only those that would shorten a path are
+    tested for visibility against a grid of the free region's outline (`_visibility`). The few
+    it cannot decide with certainty are pushed unverified and go to `shapely.covers` only if
+    they are popped, here, between two calls of `_astar`. The Euclidean distance to the goal is
     consistent, so A* settles the goal at the same distance as Dijkstra on the whole graph.
     Returns the point indices from goal back to start, or None if the goal cannot be reached."""
     n = len(points)
@@ -271,37 +273,233 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     pred = np.full(n, -1)
     done = np.zeros(n, dtype=bool)
     dist[0] = 0.0
-    heap = [(heuristic[0], 0)]
+    heap = _Heap.empty(_HEAP_ROOM * n + 16)
+    heap.push(heuristic[0], 0, -1, 0.0)
     cells = _point_cells(points)
-    while heap:
-        f, u = heapq.heappop(heap)
-        if done[u] or f > dist[u] + heuristic[u]:
-            continue  # a stale entry
-        if u == 1:
+    verdict = 0
+    while True:
+        code = _astar(
+            verdict, points, heuristic, unit_before, unit_after, region.before, region.after,
+            cells, *region.outline, dist, pred, done, *heap.arrays,
+        )  # fmt: skip
+        verdict = 0
+        if code == _GROW:
+            heap = heap.grown()
+        elif code == _UNSURE:
+            u, v = heap.unverified()
+            segment = shapely.linestrings([points[u], points[v]])
+            verdict = 1 if shapely.covers(region.free, segment) else -1
+        else:
             break
-        done[u] = True
-        near, through = _shorter_tangents(u, points, unit_before, unit_after, done, dist, cells)
-        if len(near) == 0:
-            continue
-        seen = _visibility(
-            u, near, points, region.before, region.after, unit_before, unit_after, *region.outline
-        )
-        if (unsure := seen == 0).any():
-            ends = np.stack(
-                [np.broadcast_to(points[u], (unsure.sum(), 2)), points[near[unsure]]], 1
-            )
-            seen[unsure] = np.where(shapely.covers(region.free, shapely.linestrings(ends)), 1, -1)
-        open_ = seen > 0
-        for v, d in zip(near[open_].tolist(), through[open_].tolist(), strict=True):
-            dist[v] = d
-            pred[v] = u
-            heapq.heappush(heap, (d + heuristic[v], v))
     if not np.isfinite(dist[1]):
         return None
     order = [1]
     while order[-1] != 0:
         order.append(int(pred[order[-1]]))
     return order
+
+
+_FINISHED, _UNSURE, _GROW = 0, 1, 2
+# The heap's first room, in entries per point; it doubles when a settled point might overfill it.
+_HEAP_ROOM = 4
+
+
+@dataclass
+class _Heap:
+    """A binary min-heap of A* entries, on arrays that `_astar` keeps between its calls: key
+    (length so far + heuristic), point, the point it comes from if that edge is still to be
+    verified (else -1), length so far. `size` holds the entry count; `pending` the origin and
+    point of an entry popped unverified, and `pending_length` its length."""
+
+    key: np.ndarray
+    point: np.ndarray
+    origin: np.ndarray
+    length: np.ndarray
+    size: np.ndarray
+    pending: np.ndarray
+    pending_length: np.ndarray
+
+    @classmethod
+    def empty(cls, capacity: int) -> _Heap:
+        return cls(
+            np.empty(capacity),
+            np.empty(capacity, dtype=np.int64),
+            np.empty(capacity, dtype=np.int64),
+            np.empty(capacity),
+            np.zeros(1, dtype=np.int64),
+            np.zeros(2, dtype=np.int64),
+            np.zeros(1),
+        )
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        return (
+            self.key, self.point, self.origin, self.length,
+            self.size, self.pending, self.pending_length,
+        )  # fmt: skip
+
+    def push(self, key: float, point: int, origin: int, length: float) -> None:
+        _heap_push(self.key, self.point, self.origin, self.length, self.size, key, point, origin,
+                   length)  # fmt: skip
+
+    def grown(self) -> _Heap:
+        """The same entries with twice the room."""
+        size = int(self.size[0])
+        bigger = _Heap.empty(2 * len(self.key))
+        for old, new in zip(self.arrays[:4], bigger.arrays[:4], strict=True):
+            new[:size] = old[:size]
+        bigger.size[:] = self.size
+        return bigger
+
+    def unverified(self) -> tuple[int, int]:
+        return int(self.pending[0]), int(self.pending[1])
+
+
+@numba.njit(cache=True)
+def _astar(
+    verdict, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
+    dist, pred, done, key, point, origin, length, size, pending, pending_length,
+):  # fmt: skip
+    """Run A* until the goal is settled or the heap is empty (_FINISHED), an unverified edge is
+    popped (_UNSURE: its ends are left in `pending`, and the next call brings its `verdict`: 1
+    visible, -1 not), or the heap might not hold the next settled point's edges (_GROW)."""
+    n = points.shape[0]
+    near, through = np.empty(n, dtype=np.int64), np.empty(n)  # one settled point's edges
+    if verdict > 0:  # the edge _UNSURE left is visible: it settles its point
+        u, v = pending[0], pending[1]
+        dist[v] = pending_length[0]
+        pred[v] = u
+        if v == 1:
+            return _FINISHED
+        done[v] = True
+        _expand(
+            v,
+            points,
+            heuristic,
+            unit_before,
+            unit_after,
+            before,
+            after,
+            cells,
+            seg,
+            grid,
+            dist,
+            pred,
+            done,
+            key,
+            point,
+            origin,
+            length,
+            size,
+            near,
+            through,
+        )
+    while size[0] > 0:
+        if size[0] + n > key.shape[0]:
+            return _GROW
+        d, v, u = _heap_pop(key, point, origin, length, size)
+        if done[v]:
+            continue
+        if u >= 0:  # an edge the outline grid could not decide, popped: now it must be
+            if d >= dist[v]:
+                continue  # a verified path is as short
+            pending[0], pending[1], pending_length[0] = u, v, d
+            return _UNSURE
+        if d > dist[v]:
+            continue  # a stale entry
+        if v == 1:
+            return _FINISHED
+        done[v] = True
+        _expand(
+            v,
+            points,
+            heuristic,
+            unit_before,
+            unit_after,
+            before,
+            after,
+            cells,
+            seg,
+            grid,
+            dist,
+            pred,
+            done,
+            key,
+            point,
+            origin,
+            length,
+            size,
+            near,
+            through,
+        )
+    return _FINISHED
+
+
+@numba.njit(cache=True)
+def _expand(u, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
+            dist, pred, done, key, point, origin, length, size, near, through):  # fmt: skip
+    """Relax the edges of point u, just settled: the tangent segments that would shorten a path
+    (`_shorter_tangents`), visible ones at once, undecided ones pushed unverified."""
+    m = _shorter_tangents(u, points, unit_before, unit_after, done, dist, heuristic, cells, near,
+                          through)  # fmt: skip
+    seen = _visibility(u, near[:m], points, before, after, unit_before, unit_after, seg, grid)
+    for k in range(m):
+        v, d = near[k], through[k]
+        if seen[k] > 0:
+            dist[v] = d
+            pred[v] = u
+            _heap_push(key, point, origin, length, size, d + heuristic[v], v, -1, d)
+        elif seen[k] == 0:
+            _heap_push(key, point, origin, length, size, d + heuristic[v], v, u, d)
+
+
+@numba.njit(cache=True, inline="always")
+def _before(key, point, i, j):
+    """Whether heap entry i comes before entry j: by key, ties by point (as tuples would)."""
+    return key[i] < key[j] or (key[i] == key[j] and point[i] < point[j])
+
+
+@numba.njit(cache=True)
+def _heap_swap(key, point, origin, length, i, j):
+    key[i], key[j] = key[j], key[i]
+    point[i], point[j] = point[j], point[i]
+    origin[i], origin[j] = origin[j], origin[i]
+    length[i], length[j] = length[j], length[i]
+
+
+@numba.njit(cache=True)
+def _heap_push(key, point, origin, length, size, k, v, u, d):
+    i = size[0]
+    size[0] += 1
+    key[i], point[i], origin[i], length[i] = k, v, u, d
+    while i > 0:
+        parent = (i - 1) // 2
+        if not _before(key, point, i, parent):
+            break
+        _heap_swap(key, point, origin, length, i, parent)
+        i = parent
+
+
+@numba.njit(cache=True)
+def _heap_pop(key, point, origin, length, size):
+    """Remove the first entry; its length so far, point and origin."""
+    out = length[0], point[0], origin[0]
+    size[0] -= 1
+    last = size[0]
+    if last > 0:
+        _heap_swap(key, point, origin, length, 0, last)
+        i = 0
+        while True:
+            first, left, right = i, 2 * i + 1, 2 * i + 2
+            if left < last and _before(key, point, left, first):
+                first = left
+            if right < last and _before(key, point, right, first):
+                first = right
+            if first == i:
+                break
+            _heap_swap(key, point, origin, length, i, first)
+            i = first
+    return out
 
 
 # Points per cell of the grid `_shorter_tangents` walks: fewer cells to test, or fewer points.
@@ -329,45 +527,78 @@ def _unit(towards: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _shorter_tangents(u, points, unit_before, unit_after, done, dist, cells):
+def _shorter_tangents(
+    u, points, unit_before, unit_after, done, dist, heuristic, cells, near, through
+):
     """The unsettled points v whose segment to u is tangent at each obstacle-vertex end (both ring
     neighbours of the vertex lie on one side of the line, up to _TANGENT_TOL; points 0 and 1,
-    start and goal, are free ends) and would shorten v's path, with the length through u: only
-    such segments can be edges of a shortest path, and only these need a visibility test. A
-    grid cell that lies wholly where the line from corner u splits its neighbours is skipped
-    (at a corner of a buffered arc that is nearly all of them)."""
-    n = points.shape[0]
-    near = np.empty(n, dtype=np.int64)
-    through = np.empty(n)
+    start and goal, are free ends) and would shorten v's path, and a path to the goal through v
+    (by the heuristic) the goal's, with the length through u: only such segments can be edges
+    of a shortest path, and only these need a visibility test. A grid cell is skipped that lies
+    wholly where the line from corner u splits its neighbours (at a corner of a buffered arc
+    nearly all of them), or wholly so far from u and the goal that no path through it is
+    shorter than the goal's. They go to `near` and their lengths to `through`; returns how many."""
     m = 0
     ux, uy = points[u, 0], points[u, 1]
     geo, dims, start, items = cells
-    half = 0.5 * geo[2]
-    radius = half * 1.5  # > the half-diagonal, so the disc holds the cell and its rounding
-    for c in range(dims[0] * dims[1]):
-        if start[c] == start[c + 1]:
+    gx, gy, bound = points[1, 0], points[1, 1], (dist[1] - dist[u]) * (1 + 1e-9)  # rounding
+    block = _BLOCK * geo[2]
+    for bj in range((dims[1] + _BLOCK - 1) // _BLOCK):
+        for bi in range((dims[0] + _BLOCK - 1) // _BLOCK):
+            if _skipped(u, ux, uy, bi, bj, block, geo, gx, gy, bound, unit_before, unit_after):
+                continue
+            for j in range(bj * _BLOCK, min((bj + 1) * _BLOCK, dims[1])):
+                for i in range(bi * _BLOCK, min((bi + 1) * _BLOCK, dims[0])):
+                    c = j * dims[0] + i
+                    if start[c] == start[c + 1] or _skipped(
+                        u, ux, uy, i, j, geo[2], geo, gx, gy, bound, unit_before, unit_after
+                    ):
+                        continue
+                    m = _tangents_in_cell(u, c, points, unit_before, unit_after, done, dist,
+                                          heuristic, start, items, near, through, m)  # fmt: skip
+    return m
+
+
+# Side of the blocks of point-grid cells that `_shorter_tangents` skips whole where it can.
+_BLOCK = 4
+
+
+@numba.njit(cache=True, inline="always")
+def _skipped(u, ux, uy, i, j, side, geo, gx, gy, bound, unit_before, unit_after):
+    """Whether the square (i, j) of `side` (a grid cell or a block of them) holds no tangent
+    candidate of u that could shorten the goal's path: the line from corner u to any point of
+    it splits u's neighbours (`_disc_split`), or u's path plus the way through it to the goal
+    is longer than `bound` (the goal's length less u's)."""
+    half = 0.5 * side
+    radius = half * 1.5  # > the half-diagonal, so the disc holds the square and its rounding
+    mx = geo[0] + i * side + half - ux
+    my = geo[1] + j * side + half - uy
+    if u >= 2 and _disc_split(mx, my, radius, unit_before[u - 2], unit_after[u - 2]):
+        return True
+    return math.hypot(mx, my) + math.hypot(mx + ux - gx, my + uy - gy) - 2 * radius > bound
+
+
+@numba.njit(cache=True)
+def _tangents_in_cell(u, c, points, unit_before, unit_after, done, dist, heuristic, start, items,
+                      near, through, m):  # fmt: skip
+    """Append cell c's candidates to near/through from index m; the new count."""
+    ux, uy = points[u, 0], points[u, 1]
+    for s in range(start[c], start[c + 1]):
+        v = items[s]
+        if v == u or done[v]:
             continue
-        if u >= 2:
-            mx = geo[0] + (c % dims[0]) * geo[2] + half - ux
-            my = geo[1] + (c // dims[0]) * geo[2] + half - uy
-            if _disc_split(mx, my, radius, unit_before[u - 2], unit_after[u - 2]):
-                continue
-        for s in range(start[c], start[c + 1]):
-            v = items[s]
-            if v == u or done[v]:
-                continue
-            vx, vy = points[v, 0], points[v, 1]
-            if u >= 2 and _split(vx - ux, vy - uy, unit_before[u - 2], unit_after[u - 2]):
-                continue
-            if v >= 2 and _split(ux - vx, uy - vy, unit_before[v - 2], unit_after[v - 2]):
-                continue
-            lo, hi = min(u, v), max(u, v)  # the same rounding whichever end is settled first
-            d = dist[u] + math.hypot(points[hi, 0] - points[lo, 0], points[hi, 1] - points[lo, 1])
-            if d < dist[v]:
-                near[m] = v
-                through[m] = d
-                m += 1
-    return near[:m], through[:m]
+        vx, vy = points[v, 0], points[v, 1]
+        if u >= 2 and _split(vx - ux, vy - uy, unit_before[u - 2], unit_after[u - 2]):
+            continue
+        if v >= 2 and _split(ux - vx, uy - vy, unit_before[v - 2], unit_after[v - 2]):
+            continue
+        lo, hi = min(u, v), max(u, v)  # the same rounding whichever end is settled first
+        d = dist[u] + math.hypot(points[hi, 0] - points[lo, 0], points[hi, 1] - points[lo, 1])
+        if d < dist[v] and d + heuristic[v] < dist[1]:
+            near[m] = v
+            through[m] = d
+            m += 1
+    return m
 
 
 @numba.njit(cache=True, inline="always")
