@@ -6,10 +6,10 @@ line tangent to the obstacle there, so the graph's nodes are start, goal and the
 vertices (a hole ring's are the hole polygon's reflex ones), and only tangent segments are tested
 for visibility. A* (the straight distance to the goal is a consistent heuristic) builds the graph
 lazily, in one compiled loop: a vertex's tangent segments are found when it is settled, and only
-those that would shorten a path, and through which a path could beat the goal's best so far, are
-tested against a grid of the free region's outline edges (a certain proper crossing rejects a
-segment); the few that rounding leaves open are pushed unverified and go to `shapely.covers` only
-if they are popped. It stops when the goal is settled.
+those through which a path could beat the goal's best so far are pushed, and a segment is tested
+only when it is popped, against a grid of the free region's outline edges (a certain proper
+crossing rejects a segment), then, where rounding leaves that open, by `shapely.covers`. It stops
+when the goal is settled.
 That gives the exact optimum of the polygonal free region, the same as Dijkstra on the whole
 tangent graph, without its N × N arrays (the 4,304-edge city of benchmarks/city.py at c = 0.5
 has 38,000 outline vertices).
@@ -258,16 +258,23 @@ def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...
 
 def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     """A* from point 0 to point 1 over the tangent visibility graph, built lazily (`_astar`): a
-    point's edges are found when it is settled, and only those that would shorten a path are
-    tested for visibility against a grid of the free region's outline (`_visibility`). The few
-    it cannot decide with certainty are pushed unverified and go to `shapely.covers` only if
-    they are popped, here, between two calls of `_astar`. The Euclidean distance to the goal is
-    consistent, so A* settles the goal at the same distance as Dijkstra on the whole graph.
-    Returns the point indices from goal back to start, or None if the goal cannot be reached."""
+    point's tangent segments are found when it is settled and pushed untested; a segment is
+    tested against a grid of the free region's outline (`_visibility`) only when it is popped,
+    so most segments to a point are never tested once the point is settled (the goal's are
+    tested at once: the goal's length so far bounds which segments are worth pushing). The few
+    the grid cannot decide go to `shapely.covers`, here, between two calls of `_astar`. The
+    Euclidean distance to the goal is consistent, so the first visible segment popped for a
+    point gives its shortest length, and A* settles the goal at the same distance as Dijkstra
+    on the whole graph. Returns the point indices from goal back to start, or None if the goal
+    cannot be reached."""
     n = len(points)
-    corners = points[2:]
-    unit_before = _unit(region.before - corners)
-    unit_after = _unit(region.after - corners)
+    # The corners in the order of the point grid's cells, so that a cell's are adjacent in memory.
+    items = _point_cells(points)[3]
+    kept = items[items >= 2] - 2
+    points = np.vstack([points[:2], points[2:][kept]])
+    before, after = region.before[kept], region.after[kept]
+    unit_before = _unit(before - points[2:])
+    unit_after = _unit(after - points[2:])
     heuristic = np.hypot(*(points - points[1]).T)
     dist = np.full(n, np.inf)
     pred = np.full(n, -1)
@@ -279,8 +286,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     verdict = 0
     while True:
         code = _astar(
-            verdict, points, heuristic, unit_before, unit_after, region.before, region.after,
-            cells, *region.outline, dist, pred, done, *heap.arrays,
+            verdict, points, heuristic, unit_before, unit_after, before, after, cells,
+            *region.outline, dist, pred, done, *heap.arrays,
         )  # fmt: skip
         verdict = 0
         if code == _GROW:
@@ -296,7 +303,7 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     order = [1]
     while order[-1] != 0:
         order.append(int(pred[order[-1]]))
-    return order
+    return [i if i < 2 else 2 + int(kept[i - 2]) for i in order]
 
 
 _FINISHED, _UNSURE, _GROW = 0, 1, 2
@@ -307,8 +314,8 @@ _HEAP_ROOM = 4
 @dataclass
 class _Heap:
     """A binary min-heap of A* entries, on arrays that `_astar` keeps between its calls: key
-    (length so far + heuristic), point, the point it comes from if that edge is still to be
-    verified (else -1), length so far. `size` holds the entry count; `pending` the origin and
+    (length so far + heuristic), point, the point it comes from if that segment is still to be
+    tested (else -1), length so far. `size` holds the entry count; `pending` the origin and
     point of an entry popped unverified, and `pending_length` its length."""
 
     key: np.ndarray
@@ -360,97 +367,57 @@ def _astar(
     verdict, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
     dist, pred, done, key, point, origin, length, size, pending, pending_length,
 ):  # fmt: skip
-    """Run A* until the goal is settled or the heap is empty (_FINISHED), an unverified edge is
-    popped (_UNSURE: its ends are left in `pending`, and the next call brings its `verdict`: 1
-    visible, -1 not), or the heap might not hold the next settled point's edges (_GROW)."""
+    """Run A* until the goal is settled or the heap is empty (_FINISHED), an edge that the
+    outline grid cannot decide is popped (_UNSURE: its ends are left in `pending`, and the next
+    call brings its `verdict`: 1 visible, -1 not), or the heap might not hold the next settled
+    point's edges (_GROW)."""
     n = points.shape[0]
     near, through = np.empty(n, dtype=np.int64), np.empty(n)  # one settled point's edges
+    one = np.empty(1, dtype=np.int64)
+    v = -1
     if verdict > 0:  # the edge _UNSURE left is visible: it settles its point
-        u, v = pending[0], pending[1]
-        dist[v] = pending_length[0]
-        pred[v] = u
-        if v == 1:
+        v = pending[1]
+        dist[v], pred[v] = pending_length[0], pending[0]
+    while True:
+        if v >= 0:  # settle v
+            if v == 1:
+                return _FINISHED
+            done[v] = True
+            m = _shorter_tangents(v, points, unit_before, unit_after, done, dist, heuristic,
+                                  cells, near, through)  # fmt: skip
+            for k in range(m):
+                w, d = near[k], through[k]
+                if w == 1:  # the goal's edges are tested at once: its length bounds the rest
+                    one[0] = w
+                    seen = _visibility(v, one, points, before, after, unit_before, unit_after,
+                                       seg, grid)[0]  # fmt: skip
+                    if seen > 0:
+                        dist[1], pred[1] = d, v
+                        _heap_push(key, point, origin, length, size, d, 1, -1, d)
+                        continue
+                    if seen < 0:
+                        continue
+                _heap_push(key, point, origin, length, size, d + heuristic[w], w, v, d)
+            v = -1
+        if size[0] == 0:
             return _FINISHED
-        done[v] = True
-        _expand(
-            v,
-            points,
-            heuristic,
-            unit_before,
-            unit_after,
-            before,
-            after,
-            cells,
-            seg,
-            grid,
-            dist,
-            pred,
-            done,
-            key,
-            point,
-            origin,
-            length,
-            size,
-            near,
-            through,
-        )
-    while size[0] > 0:
         if size[0] + n > key.shape[0]:
             return _GROW
-        d, v, u = _heap_pop(key, point, origin, length, size)
-        if done[v]:
+        d, w, u = _heap_pop(key, point, origin, length, size)
+        if done[w] or d > dist[w]:
             continue
-        if u >= 0:  # an edge the outline grid could not decide, popped: now it must be
-            if d >= dist[v]:
-                continue  # a verified path is as short
-            pending[0], pending[1], pending_length[0] = u, v, d
+        if u < 0:
+            v = w  # verified when pushed
+            continue
+        one[0] = w
+        seen = _visibility(u, one, points, before, after, unit_before, unit_after, seg, grid)[0]
+        if seen < 0:
+            continue
+        if seen == 0:
+            pending[0], pending[1], pending_length[0] = u, w, d
             return _UNSURE
-        if d > dist[v]:
-            continue  # a stale entry
-        if v == 1:
-            return _FINISHED
-        done[v] = True
-        _expand(
-            v,
-            points,
-            heuristic,
-            unit_before,
-            unit_after,
-            before,
-            after,
-            cells,
-            seg,
-            grid,
-            dist,
-            pred,
-            done,
-            key,
-            point,
-            origin,
-            length,
-            size,
-            near,
-            through,
-        )
-    return _FINISHED
-
-
-@numba.njit(cache=True)
-def _expand(u, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
-            dist, pred, done, key, point, origin, length, size, near, through):  # fmt: skip
-    """Relax the edges of point u, just settled: the tangent segments that would shorten a path
-    (`_shorter_tangents`), visible ones at once, undecided ones pushed unverified."""
-    m = _shorter_tangents(u, points, unit_before, unit_after, done, dist, heuristic, cells, near,
-                          through)  # fmt: skip
-    seen = _visibility(u, near[:m], points, before, after, unit_before, unit_after, seg, grid)
-    for k in range(m):
-        v, d = near[k], through[k]
-        if seen[k] > 0:
-            dist[v] = d
-            pred[v] = u
-            _heap_push(key, point, origin, length, size, d + heuristic[v], v, -1, d)
-        elif seen[k] == 0:
-            _heap_push(key, point, origin, length, size, d + heuristic[v], v, u, d)
+        dist[w], pred[w] = d, u
+        v = w
 
 
 @numba.njit(cache=True, inline="always")
