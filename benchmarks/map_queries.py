@@ -134,6 +134,8 @@ def run_tuned(scenario, settings, train, heldout) -> dict:
         "optimisation_s": tuning.time_s,
         "params": tuning.field.params.to_dict(),
         "evaluations": tuning.field.evaluations,
+        "model_options": tuning.field.model_options,
+        "attempts": tuning.field.attempts,
     }
 
 

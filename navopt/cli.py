@@ -1213,7 +1213,8 @@ def tune_map(
         list[str] | None,
         typer.Option(
             help="A field model setting as KEY=VALUE, repeatable (the guided model's cells: "
-            "the guide's grid, 256 for a tuning unless set)."
+            "the guide's grid; a tuning starts from 128 and doubles it while a training query "
+            "is missed, unless set)."
         ),
     ] = None,
 ):
@@ -1260,6 +1261,12 @@ def _tune_summary(outcome, out: Path) -> str:
             f"evaluations ({tuned.stop_reason}), {outcome.time_s:.2f} s"
         )
     ]
+    if len(tuned.attempts) > 1:
+        tried = ", ".join(
+            f"{_options_text(a['model_options'])}: {a['training_success']:.0%} of training"
+            for a in tuned.attempts
+        )
+        lines.append(f"  tried {tried}; kept {_options_text(tuned.model_options)}")
     for name, figures in tuned.figures.items():
         ratio = figures["length_ratio_same_clearance"]
         shown = (
@@ -1274,6 +1281,10 @@ def _tune_summary(outcome, out: Path) -> str:
         )
     lines.append(printable(f"  tuned field: {out}"))
     return "\n".join(lines)
+
+
+def _options_text(options: dict) -> str:
+    return " ".join(f"{key}={value}" for key, value in sorted(options.items())) or "defaults"
 
 
 @app.command("go")

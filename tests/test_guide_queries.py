@@ -188,9 +188,9 @@ def test_a_tuning_uses_the_models_query_options_unless_the_scenario_sets_them():
     queries = draw_queries(maze, 1, seed=4)
     stop = StopRule(max_evals=10, stall_generations=1000, max_generations=2)
     tuned = tune(maze, queries, "random", seed=1, stop=stop, options={"pop_size": 5}).field
-    assert tuned.model_options == GuidedModel.query_options == {"cells": 128}
+    assert tuned.attempts[0]["model_options"] == GuidedModel.query_options == {"cells": 128}
     kept = tune(_maze(64), queries, "random", seed=1, stop=stop, options={"pop_size": 5}).field
-    assert kept.model_options == {"cells": 64}
+    assert kept.model_options == {"cells": 64} and len(kept.attempts) == 1
     env2 = Scenario.load(SCENARIO_DIR / "env2.json")  # a model without options
     plain = tune(env2, draw_queries(env2, 1, seed=4), "random", seed=1, stop=stop,
                  options={"pop_size": 5}).field  # fmt: skip
@@ -229,3 +229,42 @@ def test_a_goal_no_grid_node_reaches_gives_a_blocked_guide_not_an_error():
     path = navigate(slot, FieldParams.from_array(np.clip(DEFAULT_PARAMS.to_array(),
                                                          slot.lower, slot.upper)))  # fmt: skip
     assert path.steps > 0
+
+
+@pytest.mark.parametrize(
+    ("reached_on", "tried", "kept"),
+    [
+        ({128, 256, 512}, [128], 128),  # the first grid reaches every training query
+        ({256, 512}, [128, 256], 256),
+        (set(), [128, 256, 512], 128),  # none does: the first of the best
+    ],
+)
+def test_a_tuning_doubles_the_guide_while_a_training_query_is_missed(
+    monkeypatch, reached_on, tried, kept
+):
+    """Where the field tuned on the 128-node guide misses a training query, the tuning runs
+    again on 256 and then 512 nodes, and keeps the first run of the best training success (here
+    each run's training answers are marked missed unless its grid is in `reached_on`)."""
+    from navopt.tuning import tuned as tuned_module
+
+    real = tuned_module._tuned_on
+
+    def marked(scenario, *args):
+        run = real(scenario, *args)
+        hit = scenario.model_options["cells"] in reached_on
+        rows = [{**row, "reached": hit, "collision": False} for row in run.training]
+        return tuned_module._Run(run.scenario, run.run, run.params, rows)
+
+    monkeypatch.setattr(tuned_module, "_tuned_on", marked)
+    maze = _maze()
+    queries = draw_queries(maze, 2, seed=4)
+    stop = StopRule(max_evals=10, stall_generations=1000, max_generations=2)
+    field = tune(maze, queries, "random", seed=1, stop=stop, options={"pop_size": 5}).field
+    assert [a["model_options"]["cells"] for a in field.attempts] == tried
+    assert field.model_options == {"cells": kept}
+    assert [a["training_success"] for a in field.attempts] == [
+        float(c in reached_on) for c in tried
+    ]
+    set_by_user = tune(maze, queries, "random", seed=1, stop=stop, options={"pop_size": 5},
+                       model_options={"cells": 128}).field  # fmt: skip
+    assert len(set_by_user.attempts) == 1  # a grid the caller chose is never changed

@@ -158,8 +158,13 @@ class FieldModel(ABC):
     name: str
     walls_count: bool = False  # the bounds' walls repel, and count for clearance and d_min
 
-    # Options a map-level tuning sets unless the scenario sets them (navopt.tuning.tuned).
+    # Options a map-level tuning starts from unless the scenario sets them (navopt.tuning.tuned).
     query_options: dict[str, Any] = {}
+
+    def finer(self, options: dict[str, Any]) -> dict[str, Any] | None:
+        """The next finer of a tuning's options, tried when a field tuned on `options` leaves a
+        training query unreached (navopt.tuning.tuned.tune); None where there is none finer."""
+        return None
 
     def check_options(self, options: dict[str, Any]) -> dict[str, Any]:
         """The model's settings from a scenario's `model_options`, checked (with defaults left

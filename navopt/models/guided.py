@@ -607,8 +607,13 @@ class GuidedModel(FieldModel):
     name = "guided"
     walls_count = True  # the walls repel, so they count for clearance too
     # A map-level tuning's guide: on 128 nodes a query takes a tenth of its time on 512, and
-    # the tuned fields reach as many held-out queries (docs/model.md has the measurements).
+    # on most maps the tuned fields reach as many held-out queries; where streets are a few
+    # 128-node cells wide they do not, and the tuning doubles the grid (`finer`; docs/model.md).
     query_options = {"cells": 128}
+
+    def finer(self, options):
+        cells = 2 * options.get("cells", GUIDE_CELLS)
+        return {**options, "cells": cells} if cells <= GUIDE_CELLS else None
 
     def check_options(self, options):
         """`cells`: the guide's grid nodes along the longer side of the bounds, an integer in

@@ -14,7 +14,7 @@ import json
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -70,6 +70,8 @@ class TunedField:
     heldout: list = field(default_factory=list)
     figures: dict[str, Any] = field(default_factory=dict)  # "training", "heldout": `judged`
     history: list[dict[str, float]] = field(default_factory=list)
+    # Each tuning run's model options, evaluations and training success, in the order tried.
+    attempts: list[dict[str, Any]] = field(default_factory=list)
     version: str = __version__
     source: str = "<tuned>"
 
@@ -92,6 +94,7 @@ class TunedField:
             "queries": {"training": self.training, "heldout": self.heldout},
             "figures": self.figures,
             "history": self.history,
+            "attempts": self.attempts,
         }
 
     def write(self, path: str | FilePath) -> None:
@@ -226,11 +229,14 @@ def tune(
     """Tune the field of `scenario`'s map over `queries` ((n, 2, 2)) with the algorithm plugin
     `algo` (navopt.tuning.problem; a multi-objective plugin gets the multi-objective form), take
     the final optimum's row of least single objective, and judge it on the training queries and
-    on `heldout` ones. The model's options are its `query_options` unless the scenario or
-    `model_options` set them (the guided model's coarser guide, for fast queries). Raises
-    TuningError, ScenarioError or PluginError for bad input."""
-    own = {**scenario.field_model.query_options, **scenario.model_options, **(model_options or {})}
-    scenario = scenario.with_model_options(own)
+    on `heldout` ones. The model's options start from its `query_options` where neither the
+    scenario nor `model_options` set them (the guided model's coarser guide, for fast queries);
+    where the tuned field leaves a training query unreached, the tuning runs again on the model's
+    `finer` options, while there are finer ones the caller did not set, and keeps the first run
+    of the best training success: the held-out queries never choose. Raises TuningError,
+    ScenarioError or PluginError for bad input."""
+    chosen = {**scenario.model_options, **(model_options or {})}
+    own = {**scenario.field_model.query_options, **chosen}
     queries = np.asarray(queries, dtype=float).reshape(-1, 2, 2)
     heldout = (
         np.zeros((0, 2, 2)) if heldout is None else np.asarray(heldout, float).reshape(-1, 2, 2)
@@ -239,6 +245,67 @@ def tune(
     if len(heldout):
         FreeSpace(scenario, 0.0).check(heldout, f"{scenario.source}: held-out queries")
     options = dict(options or {})
+    runs = []
+    while True:
+        runs.append(_tuned_on(scenario.with_model_options(own), queries, algo, seed, options,
+                              stop, progress))  # fmt: skip
+        finer = scenario.field_model.finer(own)
+        if (
+            runs[-1].success == 1
+            or finer is None
+            or any(finer.get(key) != own.get(key) for key in chosen)
+        ):
+            break
+        own = finer
+    best = max(runs, key=lambda r: r.success)  # the first of the best
+    on = best.scenario
+    termination = best.run.termination
+    tuned = TunedField(
+        params=best.params,
+        model=on.model,
+        fingerprint=fingerprint(on),
+        scenario=on.name,
+        model_options=on.model_options,
+        algorithm=algo,
+        seed=seed,
+        options=options,
+        stop=stop.to_dict(),
+        evaluations=best.run.evaluations,
+        generations=termination.generations,
+        stop_reason=termination.reason,
+        training=queries.tolist(),
+        heldout=heldout.tolist(),
+        history=best.run.history,
+        attempts=[
+            {
+                "model_options": r.scenario.model_options,
+                "evaluations": r.run.evaluations,
+                "training_success": r.success,
+            }
+            for r in runs
+        ],  # fmt: skip
+    )
+    answers = {"training": best.training, "heldout": [answer(on, tuned, s, g) for s, g in heldout]}
+    tuned = replace(tuned, figures={name: judged(rows) for name, rows in answers.items() if rows})
+    timings = {name: latency(rows) for name, rows in answers.items() if rows}
+    return Tuning(field=tuned, time_s=sum(r.run.time_s for r in runs), latency=timings)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One tuning run on one set of model options, judged on its training queries."""
+
+    scenario: Scenario
+    run: Any  # navopt.solver.optimise's result
+    params: FieldParams
+    training: list[dict[str, Any]]
+
+    @property
+    def success(self) -> float:
+        return judged(self.training)["success"]
+
+
+def _tuned_on(scenario, queries, algo, seed, options, stop, progress) -> _Run:
     run = optimise(
         scenario,
         algo,
@@ -250,35 +317,10 @@ def tune(
     )
     problem = run.algorithm.problem
     X = np.atleast_2d(run.algorithm.opt.get("X")).astype(float)
-    best = int(np.argmin(problem.aggregate(problem.scores(X))))
-    params = FieldParams.from_array(X[best])
+    params = FieldParams.from_array(X[int(np.argmin(problem.aggregate(problem.scores(X))))])
     draft = TunedField(params=params, model=scenario.model, fingerprint=fingerprint(scenario),
                        scenario=scenario.name, model_options=scenario.model_options)  # fmt: skip
-    runs = {
-        "training": [answer(scenario, draft, s, g) for s, g in queries],
-        "heldout": [answer(scenario, draft, s, g) for s, g in heldout],
-    }
-    termination = run.termination
-    tuned = TunedField(
-        params=params,
-        model=scenario.model,
-        fingerprint=draft.fingerprint,
-        scenario=scenario.name,
-        model_options=scenario.model_options,
-        algorithm=algo,
-        seed=seed,
-        options=options,
-        stop=stop.to_dict(),
-        evaluations=run.evaluations,
-        generations=termination.generations,
-        stop_reason=termination.reason,
-        training=queries.tolist(),
-        heldout=heldout.tolist(),
-        figures={name: judged(rows) for name, rows in runs.items() if rows},
-        history=run.history,
-    )
-    timings = {name: latency(rows) for name, rows in runs.items() if rows}
-    return Tuning(field=tuned, time_s=run.time_s, latency=timings)
+    return _Run(scenario, run, params, [answer(scenario, draft, s, g) for s, g in queries])
 
 
 def read_tuned(path: str | FilePath) -> TunedField:
@@ -319,6 +361,7 @@ def read_tuned(path: str | FilePath) -> TunedField:
         heldout=queries.get("heldout") or [],
         figures=data.get("figures") if isinstance(data.get("figures"), dict) else {},
         history=data.get("history") if isinstance(data.get("history"), list) else [],
+        attempts=data.get("attempts") if isinstance(data.get("attempts"), list) else [],
         version=str(data.get("navopt_version", "?")),
         source=source,
     )
