@@ -28,7 +28,9 @@ evaluations (`navopt solve --algo hgsa --max-evals N` without its report: optimi
 comparison with the reference optima that `navopt solve` adds (against_optimum). The maps:
 the city tiled 1, 2, 4, 8 and 16 times along each side (256² to 4096²), random maps with 30 %
 of their cells blocked (256², 512², 1024²), and the real maps of docs/import.md found in --maps
-(MAP_FILES; not shipped: third-party files, fetched as docs/import.md says). CPU seconds are
+(MAP_FILES; not shipped: third-party files, fetched as docs/import.md says), with willow4000:
+willow.yaml laid in a 4000 × 4000 canvas of 0.05 m cells the way gmapping writes a map by
+default (`gmapping_canvas`). CPU seconds are
 user + system of that process; wall seconds in brackets.
 """
 
@@ -92,17 +94,25 @@ MAP_FILES = {
     "willow.yaml": ((10.15, 56.55), (35.15, 3.25)),
     "willow6.yaml": ((10.1417, 56.5583), (35.1583, 3.24167)),
 }
+# gmapping's default map: 4000 × 4000 cells of 0.05 m (x and y from -100 to 100 m), unknown
+# but where the robot mapped; the row of that name lays willow.yaml in the middle of one.
+CANVAS, CANVAS_RESOLUTION = 4000, 0.05
+MAP_FILES["willow4000.yaml"] = MAP_FILES["willow.yaml"]
+DERIVED = {"willow4000.yaml": "willow.yaml"}
 TILINGS = (1, 2, 4, 8, 16)  # the city tiled k × k
 NOISE_SIDES = (256, 512, 1024)
 
 
 def table_maps(maps: Path | None) -> list[str]:
     names = [f"city{256 * k}" for k in TILINGS] + [f"noise{n}" for n in NOISE_SIDES]
-    return names + [f for f in MAP_FILES if maps is not None and (maps / f).is_file()]
+    found = [f for f in MAP_FILES if maps is not None and (maps / DERIVED.get(f, f)).is_file()]
+    return names + found
 
 
 def make_map(name: str, maps: Path | None, tmp: Path):
     """The map file of a table row, written into `tmp` if generated, with its start and goal."""
+    if name in DERIVED:
+        return gmapping_canvas(maps / DERIVED[name], tmp / name), *MAP_FILES[name]
     if name in MAP_FILES:
         return maps / name, *MAP_FILES[name]
     import city  # noqa: PLC0415 (beside this file; see README)
@@ -120,6 +130,31 @@ def make_map(name: str, maps: Path | None, tmp: Path):
     path = tmp / f"{name}.map"
     city.write_map(path, blocked)
     return path, start, goal
+
+
+def gmapping_canvas(source: Path, out: Path) -> Path:
+    """The ROS map `source` as gmapping writes a map by default: resampled to CANVAS_RESOLUTION
+    a cell (nearest pixel) and laid in the middle of a CANVAS × CANVAS image of unknown cells
+    (205), its origin moved so that every point keeps its coordinates; `out` is the YAML."""
+    import yaml  # noqa: PLC0415
+    from PIL import Image  # noqa: PLC0415
+
+    meta = yaml.safe_load(source.read_text())
+    with Image.open(source.parent / meta["image"]) as img:
+        scale = meta["resolution"] / CANVAS_RESOLUTION
+        width, height = round(img.width * scale), round(img.height * scale)
+        mapped = img.convert("L").resize((width, height), Image.Resampling.NEAREST)
+    canvas = Image.new("L", (CANVAS, CANVAS), 205)
+    left, top = (CANVAS - width) // 2, (CANVAS - height) // 2
+    canvas.paste(mapped, (left, top))
+    canvas.save(out.with_suffix(".png"))
+    x0, y0 = meta["origin"][:2]
+    origin = [x0 - left * CANVAS_RESOLUTION, y0 - (CANVAS - top - height) * CANVAS_RESOLUTION, 0.0]
+    keys = ("negate", "occupied_thresh", "free_thresh")
+    meta = {"image": out.with_suffix(".png").name, "resolution": CANVAS_RESOLUTION,
+            "origin": origin, **{k: meta[k] for k in keys if k in meta}}  # fmt: skip
+    out.write_text(yaml.safe_dump(meta))
+    return out
 
 
 def grid_size(path: Path) -> tuple[int, int]:
