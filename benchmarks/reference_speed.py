@@ -5,6 +5,12 @@ faster search can be checked to give the same optima.
     python benchmarks/reference_speed.py --scenario wh.json     # and a scenario of your own
     python benchmarks/reference_speed.py --save before.json     # record the lengths
     python benchmarks/reference_speed.py --check before.json    # exit 1 unless equal to 1e-9
+    python benchmarks/reference_speed.py --plan ompl-rrtconnect --budget 20000 --scenario wh.json
+
+With --plan, each scenario is planned once instead (`navopt.planners.plan`, seed 0, the
+iteration budget) and the plan's time is printed beside the CPU and wall time of judging it
+cold: the metrics and the four reference searches `navopt plan` runs (at clearance 0 and at the
+path's own, from the start and from the path's end), caches emptied first.
 
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
@@ -61,7 +67,12 @@ def main() -> None:
     parser.add_argument("--clearances", default="0,0.1,0.3,0.49")
     parser.add_argument("--save", type=Path, help="write the lengths here")
     parser.add_argument("--check", type=Path, help="compare the lengths with this file")
+    parser.add_argument("--plan", help="time a plan of this planner and its judging instead")
+    parser.add_argument("--budget", type=int, default=2000, help="--plan's iterations")
     args = parser.parse_args()
+    if args.plan:
+        plans_and_references(scenarios(args.scenario), args.plan, args.budget)
+        return
     clearances = [float(c) for c in args.clearances.split(",")]
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     cold_length(Scenario.load(SCENARIOS / "env1.json"), 0.1)  # compile the kernels
@@ -88,6 +99,29 @@ def main() -> None:
             print(f"DIFFERENT: {name} c={c}: {old} before, {new} now")
         print("lengths equal to 1e-9" if not differ else f"{len(differ)} lengths differ")
         sys.exit(1 if differ else 0)
+
+
+def plans_and_references(found: list[Scenario], planner: str, iterations: int) -> None:
+    """Each scenario's plan time beside the cold cost of judging it (`plan` from the moment its
+    planner returns: the metrics and the reference searches, their caches emptied first)."""
+    from navopt.planners import Budget, plan  # noqa: PLC0415
+
+    print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {iterations} iterations")
+    marks: list[float] = []
+
+    def judging():
+        optimum._solve.cache_clear()
+        optimum._region.cache_clear()
+        marks[:] = time.perf_counter(), time.process_time()
+
+    for scenario in found:
+        planned = plan(scenario, planner, seed=0, budget=Budget(iterations), comparing=judging)
+        wall, cpu = time.perf_counter() - marks[0], time.process_time() - marks[1]
+        ratio = planned.reference["length_ratio_same_clearance"]
+        shown = "not reached" if ratio is None else f"ratio {ratio:.3f}"
+        print(f"{scenario.name:>12}  plan {planned.time_s:7.3f} s wall  judging {cpu:7.3f} s CPU"
+              f" {wall:7.3f} s wall  ({shown})")  # fmt: skip
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 def _same(old: float | None, new: float | None) -> bool:
