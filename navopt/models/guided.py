@@ -356,27 +356,63 @@ def margin_level(value, levels):
     return best
 
 
+@numba.njit(cache=True, inline="always")
+def sample_free(grid, x, y, x0, y0, hx, hy):
+    """T at (x, y) read from the free corners of its cell: `sample` itself, to the bit, where
+    no blocked corner carries weight; else the free corners' bilinear weights renormalised, plus
+    the blocked corners' share of the weight times one cell of travel at full speed; BLOCKED
+    where no free corner carries weight. `sample` mixes in BLOCKED, so in a passage about a
+    cell wide (one row of free nodes between blocked ones) that share, not T, would order the
+    look-ahead's samples (docs/model.md, "One-cell aisles")."""
+    ny, nx = grid.shape
+    fx = min(max((x - x0) / hx, 0.0), nx - 1.0)
+    fy = min(max((y - y0) / hy, 0.0), ny - 1.0)
+    i = min(int(fx), nx - 2)
+    j = min(int(fy), ny - 2)
+    tx = fx - i
+    ty = fy - j
+    free = 0.0
+    total = 0.0
+    clean = True
+    for dj in range(2):
+        for di in range(2):
+            w = (tx if di else 1.0 - tx) * (ty if dj else 1.0 - ty)
+            t = grid[j + dj, i + di]
+            if w > 0.0 and t < BLOCKED:
+                free += w
+                total += w * t
+            elif w > 0.0:
+                clean = False
+    if clean:  # `sample` itself, to the bit
+        return sample(grid, x, y, x0, y0, hx, hy)
+    if free == 0.0:
+        return BLOCKED
+    return total / free + (1.0 - free) * max(hx, hy)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def guide_direction(x, y, time, x0, y0, hx, hy):
-    """Unit direction to the least T on the look-ahead circle around (x, y), refined between the
-    two sampled neighbours by a parabola; (0, 0) when every sample is blocked."""
+    """Unit direction to the least T (`sample_free`) on the look-ahead circle around (x, y),
+    refined between the two sampled neighbours by a parabola; (0, 0) when every sample is
+    blocked."""
     radius = LOOKAHEAD * max(hx, hy)
     best = 0
     best_t = math.inf
     for k in range(DIRECTIONS):
-        t = sample(time, x + radius * _CIRCLE[k, 0], y + radius * _CIRCLE[k, 1], x0, y0, hx, hy)
+        px, py = x + radius * _CIRCLE[k, 0], y + radius * _CIRCLE[k, 1]
+        t = sample_free(time, px, py, x0, y0, hx, hy)
         if t < best_t:
             best_t = t
             best = k
-    if best_t >= BLOCKED / 4:
+    if best_t >= BLOCKED:
         return 0.0, 0.0
     left = _CIRCLE[(best - 1) % DIRECTIONS]
     right = _CIRCLE[(best + 1) % DIRECTIONS]
-    tl = sample(time, x + radius * left[0], y + radius * left[1], x0, y0, hx, hy)
-    tr = sample(time, x + radius * right[0], y + radius * right[1], x0, y0, hx, hy)
+    tl = sample_free(time, x + radius * left[0], y + radius * left[1], x0, y0, hx, hy)
+    tr = sample_free(time, x + radius * right[0], y + radius * right[1], x0, y0, hx, hy)
     a = 2.0 * math.pi * best / DIRECTIONS
     curvature = tl - 2.0 * best_t + tr
-    if curvature > 0.0 and tl < BLOCKED / 4 and tr < BLOCKED / 4:
+    if curvature > 0.0 and tl < BLOCKED and tr < BLOCKED:
         a += math.pi / DIRECTIONS * (tl - tr) / curvature  # the parabola's vertex, ≤ half a sample
     return math.cos(a), math.sin(a)
 
