@@ -23,7 +23,8 @@ passage narrower than 2·margin is slow, so it is taken only when nothing wider 
 and it is sampled in O(1) per step whatever the size of the map. At the robot's position r the
 guide direction g points to the least T on a circle of radius LOOKAHEAD cells around r
 (semi-Lagrangian: a ridge of T, where two ways round an obstacle tie, picks one side instead of
-averaging them away, as a gradient would).
+averaging them away, as a gradient would), each sample read from the free nodes around it only
+(`sample_free`: in a one-cell aisle every sample touches blocked nodes).
 
 The field the robot follows is E = k1·Q_G·g + R, with R the paper's repulsion (the closed-form
 edge integral, navopt.models.paper.edge_integral) summed over every edge whose own distance lies in
