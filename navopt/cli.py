@@ -254,11 +254,12 @@ def _at_most(value: int | None, limit: int, option: str) -> None:
 
 
 def _budget(text: str | None):
-    """A planner's `--budget` (default: 2000 iterations), within navopt's limit."""
+    """A planner's `--budget` (default: 2,000 iterations doubled until a path, up to 256,000),
+    within navopt's limit."""
     from navopt.planners import Budget, PlannerError
 
     try:
-        chosen = Budget() if text is None else Budget.parse(text)
+        chosen = Budget.default() if text is None else Budget.parse(text)
     except PlannerError as exc:
         raise UsageProblem(f"--budget {exc}") from None
     _at_most(chosen.iterations, MAX_ITERATIONS, "--budget")
@@ -554,7 +555,9 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         if ratio is not None
         else "no ratio: the path failed"
     )
-    budget = ", ".join(f"{v:g} {k}" for k, v in doc["budget"].items())
+    from navopt.planners import describe_budget
+
+    budget = describe_budget(doc["budget"])
     head = printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
@@ -574,8 +577,8 @@ def _plan_summary(doc: dict[str, Any]) -> str:
     lines = [
         head,
         *shape,
-        f"  {doc['iterations']} iterations of a budget of {budget} "
-        f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
+        f"  {doc['iterations']} iterations of a budget of {budget}"
+        f"{'' if doc['reproducible'] else ', NOT reproducible'}, "
         f"{doc['time_s']:.3f} s",
     ]
     if (hint := _budget_hint(doc)) is not None:
@@ -585,14 +588,19 @@ def _plan_summary(doc: dict[str, Any]) -> str:
 
 def _budget_hint(doc: dict[str, Any]) -> str | None:
     """What to raise when a planner failed because its budget ran out (OMPL says "Timeout"
-    then; a default budget of 2,000 iterations is too few for a large map)."""
+    then): ten times the iterations it ended with, within navopt's limit, else a wall time."""
     if doc["reached"] and not doc["collision"]:
         return None
-    iterations = doc["budget"].get("iterations")
+    iterations = doc["budget"].get("used", doc["budget"].get("iterations"))
     if iterations is not None and (doc["iterations"] or 0) < iterations:
         return None  # stopped before its budget: no more of it would help
     seconds = doc["budget"].get("seconds")
-    more = f"{10 * iterations}" if iterations is not None else f"{10 * seconds:g}s"
+    if iterations is None:
+        more = f"{10 * seconds:g}s"
+    elif iterations < MAX_ITERATIONS:
+        more = f"{min(10 * iterations, MAX_ITERATIONS)}"
+    else:
+        more = f"{max(60, math.ceil(10 * doc['time_s']))}s (not reproducible)"
     return f"  the budget ran out before a path was found: give more, e.g. --budget {more}"
 
 

@@ -43,6 +43,7 @@ from scipy.stats import mannwhitneyu
 from navopt.evaluation.navigator import navigate
 from navopt.files import write_text
 from navopt.params import FieldParams
+from navopt.planners import describe_budget
 from navopt.plot import (
     best_paths_figure,
     boxplot_figure,
@@ -357,7 +358,8 @@ def comparison_markdown(
         lines += [
             "Planners: "
             + "; ".join(
-                f"{name}: {_options_text(spec['options'])}, budget {_budget_text(spec['budget'])}, "
+                f"{name}: {_options_text(spec['options'])}, "
+                f"budget {describe_budget(spec['budget'])}, "
                 f"clearance {spec['clearance']:g}{', simplified' if spec['simplify'] else ''}"
                 for name, spec in study["planners"].items()
             )
@@ -395,12 +397,6 @@ def comparison_markdown(
         "",
     ]
     return "\n".join(lines)
-
-
-def _budget_text(budget: Mapping[str, Any]) -> str:
-    if "seconds" in budget:
-        return f"{budget['seconds']:g} s of wall time (not reproducible)"
-    return f"{budget['iterations']} iterations"
 
 
 def _options_text(options: Mapping[str, Any]) -> str:

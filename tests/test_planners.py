@@ -76,6 +76,19 @@ def test_a_start_closer_than_the_clearance_is_a_failed_plan_not_an_error():
 
 
 @pytest.mark.parametrize("planner", PLANNER_NAMES)
+def test_a_goal_closer_than_the_clearance_ends_the_plan_before_any_iteration(planner):
+    """RRT-Connect would spend every iteration of every stage of the default budget sampling
+    for the goal (5 ms each on the depot), BIT* and RRT* would time out: none plans."""
+    scenario = _scenario("env2")
+    goal = shapely.Point(scenario.obstacles[0].buffer(0.5).exterior.coords[0])
+    assert 0.45 < shapely.union_all(scenario.obstacles).distance(goal) < 0.55
+    scenario = scenario.with_query(scenario.start, (goal.x, goal.y))
+    result = plan(scenario, planner, clearance=1.0)
+    assert result.status == "Invalid goal" and result.iterations == 0 and not result.reached
+    assert result.to_dict()["budget"]["used"] == 2000
+
+
+@pytest.mark.parametrize("planner", PLANNER_NAMES)
 def test_the_same_seed_gives_the_same_path_and_another_seed_another(planner):
     scenario = _scenario("env3")
     first = plan(scenario, planner, seed=5, budget=SMALL)
@@ -356,7 +369,7 @@ def _aisles_map(path) -> None:
     path.write_text("type octile\nheight 33\nwidth 83\nmap\n" + "\n".join(rows) + "\n")
 
 
-def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
+def _aisles(tmp_path) -> str:
     _aisles_map(tmp_path / "aisles.map")
     spec = tmp_path / "aisles.json"
     res = _invoke(
@@ -364,15 +377,68 @@ def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
         "--out", str(spec),
     )  # fmt: skip
     assert res.exit_code == 0, res.output
-    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar")
+    return str(spec)
+
+
+def test_a_plan_whose_budget_ran_out_says_which_option_to_raise(tmp_path):
+    spec = _aisles(tmp_path)
+    res = _invoke("plan", spec, "--planner", "ompl-bitstar", "--budget", "2000")
     assert res.exit_code == 0 and "Timeout, did NOT reach the goal" in res.stdout, res.output
     assert (
         "the budget ran out before a path was found: give more, e.g. --budget 20000" in res.stdout
     )
-    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "20000")
+    res = _invoke("plan", spec, "--planner", "ompl-bitstar", "--budget", "20000")
     assert "reached the goal collision-free" in res.stdout and "budget ran out" not in res.stdout
-    res = _invoke("plan", str(spec), "--planner", "ompl-bitstar", "--budget", "0.001s")
+    res = _invoke("plan", spec, "--planner", "ompl-bitstar", "--budget", "0.001s")
     assert "e.g. --budget 0.01s" in res.stdout
+
+
+def test_the_default_budget_grows_until_a_path_where_2000_iterations_fail(tmp_path):
+    """On the aisles, where BIT*'s 2,000 iterations time out (above), the default doubles
+    them until BIT* has a path and says which budget it ended with; the same seed gives the
+    same path under it; an explicit budget stays exactly the one given."""
+    spec = _aisles(tmp_path)
+    default = plan(spec, "ompl-bitstar", seed=0)
+    assert default.reached and not default.collision and default.status == "Exact solution"
+    used = default.to_dict()["budget"]
+    assert used == {"iterations": 2000, "until_solution": 256_000, "used": used["used"]}
+    assert used["used"] in (4000, 8000, 16000, 32000, 64000, 128000, 256_000)
+    assert used["used"] // 2 < default.iterations <= used["used"]
+    again = plan(spec, "ompl-bitstar", seed=0)
+    np.testing.assert_array_equal(again.path, default.path)
+    exact = plan(spec, "ompl-bitstar", seed=0, budget=Budget.parse("2000"))
+    assert exact.to_dict()["budget"] == {"iterations": 2000} and exact.iterations == 2000
+    assert exact.status == "Timeout" and not exact.reached
+    res = _invoke("plan", spec, "--planner", "ompl-bitstar")
+    assert "reached the goal collision-free" in res.stdout, res.output
+    said = f"of a budget of {used['used']} iterations (2000 doubled while there is no path, up"
+    assert f"{said} to 256000)" in res.stdout and "budget ran out" not in res.stdout
+
+
+@pytest.mark.parametrize("planner", ["ompl-rrtstar", "ompl-prmstar"])
+def test_a_default_budget_stops_at_the_first_stage_with_a_path(tmp_path, planner):
+    """A staged budget that runs out names its last stage; one with a path at once ends in
+    its first stage, whatever the cap."""
+    spec = _aisles(tmp_path)
+    starved = plan(spec, planner, budget=Budget(iterations=1, until_solution=4))
+    assert not starved.reached and starved.iterations == 4
+    assert starved.to_dict()["budget"]["used"] == 4
+    easy = plan(_scenario("env2"), planner, budget=Budget(iterations=300, until_solution=10**5))
+    assert easy.reached and easy.iterations == 300
+    assert easy.to_dict()["budget"]["used"] == 300
+
+
+def test_the_budget_hint_stays_within_navopts_limit():
+    """A default budget that ran out at its cap is given ten times its last stage; at the
+    limit of --budget, a wall time instead."""
+    from navopt.cli import MAX_ITERATIONS, _budget_hint
+
+    failed = {"reached": False, "collision": False, "time_s": 12.5}
+    staged = {"iterations": 2000, "until_solution": 256_000, "used": 256_000}
+    doc = {**failed, "iterations": 256_000, "budget": staged}
+    assert _budget_hint(doc).endswith("e.g. --budget 1000000")
+    doc = {**failed, "iterations": MAX_ITERATIONS, "budget": {"iterations": MAX_ITERATIONS}}
+    assert _budget_hint(doc).endswith("e.g. --budget 125s (not reproducible)")
 
 
 def test_a_failed_plan_prints_no_path_not_the_metrics_of_its_start():
@@ -421,4 +487,5 @@ def test_plan_on_a_terminal_labels_the_reference_and_clears_its_spinner(tmp_path
     assert err.endswith("\x1b[2K")  # the spinner's line erased at the end
     out = done.stdout.decode()
     assert out.startswith("depot · ompl-rrtconnect · seed 0:") and "\x1b" not in out
-    assert len(out.splitlines()) == 4
+    # the goal is nearer a wall than 0.05: no path, and no hint to raise a budget it never used
+    assert len(out.splitlines()) == 3 and "Invalid goal" in out and "0 iterations" in out

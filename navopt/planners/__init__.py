@@ -8,14 +8,18 @@ for a field path
 — so a planner's own claims never reach a result: `reached` and `collision` are recomputed.
 
 The default budget is reproducible: a number of planner iterations, never the clock, so the
-same seed gives the same path. A wall-time budget is available and marks the result
-`reproducible: false`.
+same seed gives the same path. It scales itself to the map by the planner's own progress: 2,000
+iterations, then, while the planner has no path, its total doubled (4,000, 8,000, ...) up to
+256,000. A fixed 2,000 failed on large maps (BIT* counts one edge of its queue as an iteration
+and needs 15,000-40,000 on MovingAI's 256 x 256 maps). An explicit budget is kept exactly. A
+wall-time budget is available and marks the result `reproducible: false`.
 
 A `PlanResult` file carries the keys of a solve result that apply to a path (path, reached,
 collision, metrics, the reference and length ratios, time_s, scenario_spec), plus `planner`,
-`budget`, `reproducible`, `clearance`, `simplified`, `iterations` and `status`. The keys that
-only mean something for a tuned field (params, fitness, objectives, history, evaluations,
-generations, stop_reason, stuck) are absent.
+`budget` (for the default, with `used`: the iteration budget the planner ended with),
+`reproducible`, `clearance`, `simplified`, `iterations` and `status`. The keys that only mean
+something for a tuned field (params, fitness, objectives, history, evaluations, generations,
+stop_reason, stuck) are absent.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from __future__ import annotations
 import math
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any, Protocol
@@ -36,6 +40,7 @@ from navopt.scenario import Scenario
 from navopt.version import __version__
 
 DEFAULT_ITERATIONS = 2000
+DEFAULT_UNTIL_SOLUTION = 256_000  # 2,000 doubled seven times: the default's cap
 
 
 class PlannerError(ValueError):
@@ -45,16 +50,27 @@ class PlannerError(ValueError):
 @dataclass(frozen=True)
 class Budget:
     """When a planner stops: after `iterations` of its main loop (reproducible), or after
-    `seconds` of wall time (not reproducible). Exactly one is set."""
+    `seconds` of wall time (not reproducible). Exactly one is set. With `until_solution` (an
+    iteration budget only), a planner without a path after `iterations` goes on, its total
+    doubled each time, up to `until_solution` iterations: the default, which scales to the map
+    by the planner's own progress and stays reproducible."""
 
     iterations: int | None = DEFAULT_ITERATIONS
     seconds: float | None = None
+    until_solution: int | None = None
 
     def __post_init__(self):
         if (self.iterations is None) == (self.seconds is None):
             raise PlannerError("a budget is either iterations or seconds, not both or neither")
         if self.iterations is not None and self.iterations < 1:
             raise PlannerError(f"budget: iterations must be at least 1, got {self.iterations}")
+        if self.until_solution is not None and (
+            self.iterations is None or self.until_solution < self.iterations
+        ):
+            raise PlannerError(
+                f"budget: until_solution ({self.until_solution}) needs an iteration budget "
+                f"no larger, got iterations={self.iterations}"
+            )
         if self.seconds is not None and not (math.isfinite(self.seconds) and self.seconds > 0):
             raise PlannerError(f"budget: seconds must be a positive number, got {self.seconds}")
 
@@ -62,9 +78,32 @@ class Budget:
     def reproducible(self) -> bool:
         return self.seconds is None
 
+    def stages(self) -> list[int | None]:
+        """The iteration budgets a planner runs to in turn, stopping at the first stage that
+        ends with a path: `iterations`, then doubled up to `until_solution`; [None] for a
+        wall-time budget."""
+        if self.iterations is None:
+            return [None]
+        limits = [self.iterations]
+        while self.until_solution is not None and limits[-1] < self.until_solution:
+            limits.append(min(2 * limits[-1], self.until_solution))
+        return limits
+
+    def used(self, iterations: int | None) -> int | None:
+        """The stage a planner that ran `iterations` ended in (a wall-time budget: None)."""
+        if self.iterations is None:
+            return None
+        stages = self.stages()
+        return next((limit for limit in stages if limit >= (iterations or 0)), stages[-1])
+
+    @classmethod
+    def default(cls) -> Budget:
+        """navopt's default: 2,000 iterations, doubled while there is no path, up to 256,000."""
+        return cls(iterations=DEFAULT_ITERATIONS, until_solution=DEFAULT_UNTIL_SOLUTION)
+
     @classmethod
     def parse(cls, text: str) -> Budget:
-        """`2000` (iterations) or `1.5s` (seconds of wall time)."""
+        """`2000` (iterations) or `1.5s` (seconds of wall time), kept exactly: no stages."""
         match = re.fullmatch(r"\s*(\d+)\s*|\s*(\d+(?:\.\d*)?|\.\d+)\s*s\s*", text)
         if match is None:
             raise PlannerError(f"{text!r}: give iterations (e.g. 2000) or seconds (e.g. 1.5s)")
@@ -75,7 +114,27 @@ class Budget:
     def to_dict(self) -> dict[str, float]:
         if self.seconds is not None:
             return {"seconds": self.seconds}
+        if self.until_solution is not None:
+            return {"iterations": self.iterations, "until_solution": self.until_solution}
         return {"iterations": self.iterations}
+
+    @classmethod
+    def from_dict(cls, stored: dict[str, float]) -> Budget:
+        """The inverse of to_dict (a key left out is not set)."""
+        return cls(**{"iterations": None, **stored})
+
+
+def describe_budget(budget: Mapping[str, Any]) -> str:
+    """A budget as stored (Budget.to_dict, perhaps with `used`) in words."""
+    if "seconds" in budget:
+        return f"{budget['seconds']:g} s of wall time (not reproducible)"
+    if "until_solution" not in budget:
+        return f"{budget['iterations']} iterations"
+    cap = budget["until_solution"]
+    rule = f"{budget['iterations']} doubled while there is no path, up to {cap}"
+    if "used" not in budget:
+        return f"{rule} iterations"
+    return f"{budget['used']} iterations ({rule})"
 
 
 @dataclass(frozen=True)
@@ -118,6 +177,13 @@ class PlanResult:
     def reproducible(self) -> bool:
         return self.budget.reproducible
 
+    def budget_used(self) -> dict[str, float]:
+        """The budget asked for and, when it has stages (the default), `used`: the iteration
+        budget the planner ended with."""
+        if self.budget.until_solution is None:
+            return self.budget.to_dict()
+        return self.budget.to_dict() | {"used": self.budget.used(self.iterations)}
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "navopt_version": self.version,
@@ -126,7 +192,7 @@ class PlanResult:
             "planner": self.planner,
             "seed": self.seed,
             "options": self.options,
-            "budget": self.budget.to_dict(),
+            "budget": self.budget_used(),
             "reproducible": self.reproducible,
             "clearance": self.clearance,
             "simplified": self.simplified,
@@ -162,7 +228,7 @@ def plan(
         scenario = Scenario.load(scenario)
     if not (math.isfinite(clearance) and clearance >= 0):
         raise PlannerError(f"clearance must be a finite number >= 0, got {clearance}")
-    budget = budget or Budget()
+    budget = budget or Budget.default()
     options = dict(options or {})
     planner = load_plugin(name, PLANNERS).build(options)
     if not callable(getattr(planner, "plan", None)):

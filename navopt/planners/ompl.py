@@ -16,10 +16,16 @@ reseeded from `seed` before anything of OMPL is built. (OMPL logs an error when 
 in a process that has already drawn seeds; the reseeding works — the tests plan twice in one
 process and compare — so that one message is silenced.) The iteration budget counts the
 planner's checks of its termination condition, once per turn of its main loop, which is
-OMPL's own IterationTerminationCondition. PRM* checks for a solution in a second thread every
-millisecond and alternates growing and expanding its roadmap by the clock, so here its roadmap
-is grown in one thread for the budget (PRM::growRoadmap) and its answer, the shortest path
-through the roadmap, is taken with Dijkstra's algorithm on the roadmap it built. The path
+OMPL's own IterationTerminationCondition. A turn differs between planners: one sample and its
+extension for the RRTs and PRM*, one edge taken from BIT*'s queue (most are discarded by its
+heuristic without a collision check), so BIT* needs about ten times the iterations of
+RRT-Connect for a first path and spends a tenth of the time on each. A budget with stages
+(Budget.stages: the default) is run as successive solves of the same planner, which go on from
+the tree it has, until one ends with an exact path. PRM* checks for a solution in a second
+thread every millisecond and alternates growing and expanding its roadmap by the clock, so here
+its roadmap is grown in one thread for the budget (PRM::growRoadmap) and its answer, the
+shortest path through the roadmap, is taken with Dijkstra's algorithm on the roadmap it built
+(at each stage, until it joins start and goal). The path
 simplifier (`simplify=True`: PathSimplifier.simplifyMax, which draws from an OMPL generator
 created after the seed and has no clock in it) is reproducible too; its result is checked
 again by navopt like every path.
@@ -94,16 +100,18 @@ class SegmentTest:
 
 
 class Stop:
-    """The budget as a termination condition that counts the planner's checks of it."""
+    """The budget as a termination condition that counts the planner's checks of it, up to
+    `limit` (one of the budget's stages) for an iteration budget."""
 
     def __init__(self, budget: Budget):
         self.budget = budget
+        self.limit = budget.iterations
         self.iterations = 0
         self.deadline = None  # a wall-time budget starts at the planner's first check
 
     def __call__(self) -> bool:
         if self.budget.seconds is None:
-            done = self.iterations >= self.budget.iterations
+            done = self.iterations >= self.limit
         else:
             now = time.perf_counter()
             if self.deadline is None:
@@ -139,6 +147,9 @@ class OmplPlanner:
         ompl_seed = _ompl_seed(seed)
         ob, og, _, _, _ = _bindings()
         si, checkers = _space_information(scenario, clearance, ompl_seed)
+        if (invalid := _invalid_end(checkers[0].free, scenario.start, scenario.goal)) is not None:
+            # OMPL's RRTs and BIT* would spend their whole budget on it (or every stage of one)
+            return Planned(np.array([scenario.start], dtype=float), 0, invalid)
         pdef, objective = _query(si, scenario.start, scenario.goal)
         planner = getattr(og, self.kind)(si)
         if self.configure is not None:
@@ -150,7 +161,10 @@ class OmplPlanner:
         if self.kind == "PRMstar":
             path, status = self._roadmap(ob, og, si, planner, stop)
         else:
-            status = planner.solve(ob.PlannerTerminationCondition(stop)).asString()
+            for stop.limit in budget.stages():  # each solve goes on from the tree it has
+                status = planner.solve(ob.PlannerTerminationCondition(stop)).asString()
+                if pdef.hasExactSolution():
+                    break
             path = pdef.getSolutionPath() if pdef.hasSolution() else None
         if path is not None and simplify:
             og.PathSimplifier(si, pdef.getGoal(), objective).simplifyMax(path)
@@ -164,21 +178,22 @@ class OmplPlanner:
     @staticmethod
     def _roadmap(ob, og, si, planner, stop: Stop):
         """PRM*: the start and goal milestones (a solve that stops at once), the roadmap grown
-        for the budget in this thread, then the shortest path through it."""
-        status = planner.solve(ob.plannerAlwaysTerminatingCondition()).asString()
-        if status in ("Invalid start", "Invalid goal"):
-            return None, status
-        planner.growRoadmapPtc(ob.PlannerTerminationCondition(stop))
-        data = ob.PlannerData(si)
-        planner.getPlannerData(data)
-        n = data.numVertices()
-        xy = np.array([_xy(data, i) for i in range(n)])
-        edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
-        order = _shortest(xy, edges.reshape(-1, 2), data.getStartIndex(0), data.getGoalIndex(0))
-        if order is None:
-            return None, "No solution"
-        states = [data.getVertex(i).getState() for i in order]
-        return og.PathGeometric(si, states), "Exact solution"
+        in this thread to each stage of the budget until it joins them, then the shortest path
+        through it."""
+        planner.solve(ob.plannerAlwaysTerminatingCondition())
+        for limit in stop.budget.stages():
+            stop.limit = limit
+            planner.growRoadmapPtc(ob.PlannerTerminationCondition(stop))
+            data = ob.PlannerData(si)
+            planner.getPlannerData(data)
+            n = data.numVertices()
+            xy = np.array([_xy(data, i) for i in range(n)])
+            edges = np.array([(i, j) for i in range(n) for j in data.getEdges(i)], dtype=int)
+            order = _shortest(xy, edges.reshape(-1, 2), data.getStartIndex(0), data.getGoalIndex(0))
+            if order is not None:
+                states = [data.getVertex(i).getState() for i in order]
+                return og.PathGeometric(si, states), "Exact solution"
+        return None, "No solution"
 
 
 def _space_information(scenario: Scenario, clearance: float, ompl_seed: int):
@@ -218,6 +233,14 @@ def _query(si, start_xy, goal_xy):
     objective = ob.PathLengthOptimizationObjective(si)
     pdef.setOptimizationObjective(objective)
     return pdef, objective
+
+
+def _invalid_end(free: Callable, start, goal) -> str | None:
+    """OMPL's status for a query whose start or goal is not a valid state, else None."""
+    for name, xy in (("start", start), ("goal", goal)):
+        if not free(*xy, *xy):
+            return f"Invalid {name}"
+    return None
 
 
 def _shortest(xy: np.ndarray, edges: np.ndarray, source: int, target: int) -> list[int] | None:
@@ -291,9 +314,8 @@ class Roadmap:
         """The shortest path from `start` to `goal` through the roadmap (no path: the start
         alone, status "No solution", or "Invalid start"/"Invalid goal" as OMPL says)."""
         start, goal = tuple(map(float, start)), tuple(map(float, goal))
-        for name, xy in (("start", start), ("goal", goal)):
-            if not self.free(*xy, *xy):
-                return Planned(np.array([start]), 0, f"Invalid {name}")
+        if (invalid := _invalid_end(self.free, start, goal)) is not None:
+            return Planned(np.array([start]), 0, invalid)
         n = self.vertices
         starts = self._joined(start, self._nearest(start, n + 1)[1])
         # the goal comes second, so the start may be one of its k nearest: a direct motion

@@ -206,6 +206,10 @@ class StudyDefinition:
             load_plugin(name, PLANNERS).build(spec["options"])
 
 
+# Budget.to_dict's forms: iterations (with the default's doubling cap) or seconds
+STORED_BUDGET_KEYS = ({"iterations"}, {"iterations", "until_solution"}, {"seconds"})
+
+
 def _budget(budget) -> dict[str, Any]:
     """A planner budget (None: the default, a Budget, its to_dict(), or `navopt plan --budget`
     text such as "2000" or "1.5s") as Budget.to_dict(), the form the store keeps."""
@@ -213,11 +217,11 @@ def _budget(budget) -> dict[str, Any]:
 
     try:
         if budget is None or isinstance(budget, Budget):
-            return (budget or Budget()).to_dict()
+            return (budget or Budget.default()).to_dict()
         if isinstance(budget, str):
             return Budget.parse(budget).to_dict()
-        if isinstance(budget, Mapping) and set(budget) in ({"iterations"}, {"seconds"}):
-            return Budget(**{"iterations": None, **budget}).to_dict()
+        if isinstance(budget, Mapping) and set(budget) in STORED_BUDGET_KEYS:
+            return Budget.from_dict(budget).to_dict()
     except (PlannerError, TypeError) as exc:
         raise StudyError(f"planners' budget: {exc}") from None
     raise StudyError(

@@ -79,7 +79,7 @@ def run_task(task: Mapping[str, Any]) -> dict[str, Any]:
                 seed=task["seed"],
                 options=task["options"],
                 clearance=task["clearance"],
-                budget=Budget(**{"iterations": None, **task["budget"]}),
+                budget=Budget.from_dict(task["budget"]),
                 simplify=task["simplify"],
             ).to_dict()
         else:
