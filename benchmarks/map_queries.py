@@ -22,7 +22,8 @@ held-out queries:
 - PRM*: one `navopt.planners.ompl.Roadmap` grown for `--roadmap-budget` iterations from the
   scenario's own start and goal (one-off cost: its wall time), then `Roadmap.query` per query;
 - BIT* and RRT-Connect: `navopt.planners.plan(case, name, seed=k)` per query with
-  `--planner-budget` iterations each.
+  `--planner-budget` iterations each (default: navopt's default budget, 2,000 iterations
+  doubled while the planner has no path, up to 256,000).
 
 The planners plan at clearance 0. Every path is judged by `navopt.evaluation.judge.judge` on the
 query's own scenario. A query succeeds when its path reaches the goal collision-free; success is
@@ -82,7 +83,7 @@ class Settings:
     seed: int = 0
     algo: str = "hgsa"
     stop: dict = field(default_factory=PAPER_STOP.to_dict)
-    planner_budget: int = 2000
+    planner_budget: int | None = None  # None: navopt's default (Budget.default)
     roadmap_budget: int = 2000
 
     @property
@@ -172,7 +173,9 @@ def run_roadmap(scenario, settings, train, heldout) -> dict:
 
 def run_planner(name: str):
     def run(scenario, settings, train, heldout) -> dict:
-        budget = Budget(settings.planner_budget)
+        budget = (
+            Budget.default() if settings.planner_budget is None else Budget(settings.planner_budget)
+        )
         plan(scenario.with_query(*train[0]), name, seed=settings.seed, budget=budget)  # warm
         records = []
         for k, (start, goal) in enumerate(heldout):
@@ -291,7 +294,8 @@ def main() -> None:
                         help="held-out queries answered by a per-query solve")  # fmt: skip
     parser.add_argument("--seed", type=int, default=Settings.seed)
     parser.add_argument("--algo", default=Settings.algo)
-    parser.add_argument("--planner-budget", type=int, default=Settings.planner_budget)
+    parser.add_argument("--planner-budget", type=int, default=Settings.planner_budget,
+                        help="iterations, exactly (default: navopt's default budget)")  # fmt: skip
     parser.add_argument("--roadmap-budget", type=int, default=Settings.roadmap_budget)
     parser.add_argument("--methods", default=",".join(METHODS), help="comma-separated")
     args = parser.parse_args()

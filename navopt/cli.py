@@ -557,7 +557,12 @@ def _plan_summary(doc: dict[str, Any]) -> str:
     )
     from navopt.planners import describe_budget
 
-    budget = describe_budget(doc["budget"])
+    given = doc["budget"]
+    budget = (
+        describe_budget(given)
+        if "used" in given
+        else ", ".join(f"{v:g} {k}" for k, v in given.items())
+    )
     head = printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
@@ -577,8 +582,8 @@ def _plan_summary(doc: dict[str, Any]) -> str:
     lines = [
         head,
         *shape,
-        f"  {doc['iterations']} iterations of a budget of {budget}"
-        f"{'' if doc['reproducible'] else ', NOT reproducible'}, "
+        f"  {doc['iterations']} iterations of a budget of {budget} "
+        f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
         f"{doc['time_s']:.3f} s",
     ]
     if (hint := _budget_hint(doc)) is not None:

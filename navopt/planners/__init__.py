@@ -131,10 +131,10 @@ def describe_budget(budget: Mapping[str, Any]) -> str:
     if "until_solution" not in budget:
         return f"{budget['iterations']} iterations"
     cap = budget["until_solution"]
-    rule = f"{budget['iterations']} doubled while there is no path, up to {cap}"
+    rule = f"{budget['iterations']}, doubled while there is no path, up to {cap}"
     if "used" not in budget:
         return f"{rule} iterations"
-    return f"{budget['used']} iterations ({rule})"
+    return f"{budget['used']} iterations (the default: {rule})"
 
 
 @dataclass(frozen=True)

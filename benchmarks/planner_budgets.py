@@ -1,0 +1,149 @@
+"""Issue 17 §6: success and planning time of the OMPL planners against their budget, per map.
+
+    python benchmarks/planner_budgets.py --out pb          # the seven real_maps kinds + aisles
+    python benchmarks/planner_budgets.py --out pb --map warehouse-20-40-10-2-1.map \\
+        --map Paris_1_256.map --map AR0015SR.map           # MovingAI maps too (not shipped)
+
+Maps: the seven kinds of benchmarks/real_maps.py (its draw of seed 0, one start/goal pair
+each), tests/data/maps/aisles.map (one pair drawn by real_maps.pairs from seed 0), and each
+`--map` (the same). Per map, each planner (`--planners`, default RRT-Connect, RRT*, BIT*,
+PRM*) plans the pair with `--seeds` seeds (default 0-4) under each budget: `--budgets` fixed
+iteration budgets (default 2000 and 20000, kept exactly) and navopt's default
+(`Budget.default()`: 2,000 iterations doubled while the planner has no path, up to 256,000).
+A run is `navopt.planners.plan` without its reference optimum (the reference searches take
+seconds on the MovingAI maps): the planner's call, timed as `time_s`, then its path judged by
+navopt.evaluation.judge; it succeeds when the path reaches the goal collision-free. The length
+is relative to the shortest successful path any planner found on that map in this run (not the
+optimum), to show what a budget buys.
+
+OUT/runs.json holds every run (written after each map); OUT/table.md the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from navopt.evaluation.judge import judge
+from navopt.files import write_json, write_text
+from navopt.planners import Budget
+from navopt.registry import PLANNERS as PLANNERS_GROUP
+from navopt.registry import load_plugin
+from navopt.scenario import Scenario
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import real_maps  # noqa: E402  (beside this script)
+
+AISLES = pathlib.Path(__file__).resolve().parent.parent / "tests" / "data" / "maps" / "aisles.map"
+PLANNERS = {
+    "ompl-rrtconnect": "RRT-Connect",
+    "ompl-rrtstar": "RRT*",
+    "ompl-bitstar": "BIT*",
+    "ompl-prmstar": "PRM*",
+}
+DEFAULT = "default"
+
+
+def maps(directory: pathlib.Path, files: list[pathlib.Path]) -> dict[str, Scenario]:
+    """One scenario per map: the real_maps kinds' first pair of seed 0, then aisles and
+    `files`, each with one pair drawn from seed 0."""
+    kinds = real_maps.ORDER
+    found = {
+        kind: Scenario.from_dict(scenarios[0], source=kind)
+        for kind, _, scenarios in real_maps.drawn(directory, 0, kinds, 1)
+    }
+    for path in [AISLES, *files]:
+        pair = real_maps.pairs(path, 1, np.random.default_rng(0), None)[0]
+        found[path.stem] = Scenario.from_dict(pair, source=str(path))
+    return found
+
+
+def run(scenario: Scenario, planner, seed: int, budget: Budget) -> dict:
+    """One plan, as navopt.planners.plan makes it (the planner's call timed, its path judged)
+    without the reference optimum."""
+    began = time.perf_counter()
+    planned = planner.plan(scenario, seed=seed, clearance=0.0, budget=budget, simplify=False)
+    time_s = time.perf_counter() - began
+    verdict = judge(scenario, np.asarray(planned.points, dtype=float), reference=False)
+    return {
+        "arrived": verdict.arrived,
+        "length": verdict.metrics["length"] if verdict.arrived else None,
+        "time_s": time_s,
+        "iterations": planned.iterations,
+        "used": budget.used(planned.iterations),
+        "status": planned.status,
+    }
+
+
+def measure_map(scenario: Scenario, planners, seeds, budgets) -> list[dict]:
+    rows = []
+    for name in planners:
+        planner = load_plugin(name, PLANNERS_GROUP).build({})
+        for label, budget in budgets.items():
+            for seed in seeds:
+                row = {"planner": name, "budget": label, "seed": seed}
+                rows.append(row | run(scenario, planner, seed, budget))
+                print(f"  {name:16s} {label:>8s} seed {seed}: {rows[-1]}", flush=True)
+    return rows
+
+
+def table(runs: dict[str, list[dict]], labels: list[str]) -> str:
+    """Per map and planner, per budget: successes, median planning time, median length over
+    the shortest found (default budget: the median iteration budget it ended with too)."""
+    head = ["map", "planner"] + [f"{_label(b)}: success, median s, length" for b in labels]
+    lines = ["| " + " | ".join(head) + " |", "|---|---" + "|---:" * len(labels) + "|"]
+    for name, rows in runs.items():
+        lengths = [r["length"] for r in rows if r["arrived"]]
+        best = min(lengths) if lengths else None
+        for planner in dict.fromkeys(r["planner"] for r in rows):
+            cells = []
+            for label in labels:
+                cell = [r for r in rows if r["planner"] == planner and r["budget"] == label]
+                ok = [r for r in cell if r["arrived"]]
+                time_s = statistics.median(r["time_s"] for r in cell)
+                ratio = statistics.median(r["length"] / best for r in ok) if ok else None
+                text = f"{len(ok)}/{len(cell)}, {time_s:.2f}, "
+                text += "–" if ratio is None else f"{ratio:.2f}"
+                if label == DEFAULT:
+                    used = statistics.median(r["used"] for r in cell)
+                    text += f" (used {used:,.0f})"
+                cells.append(text)
+            lines.append(
+                f"| {name} | {PLANNERS.get(planner, planner)} | " + " | ".join(cells) + " |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _label(budget: str) -> str:
+    return "default" if budget == DEFAULT else f"{int(budget):,}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=pathlib.Path, required=True)
+    parser.add_argument("--map", type=pathlib.Path, action="append", default=[])
+    parser.add_argument("--planners", default=",".join(PLANNERS))
+    parser.add_argument("--seeds", default="0,1,2,3,4")
+    parser.add_argument("--budgets", default="2000,20000", help="fixed iteration budgets")
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    budgets = {b: Budget(int(b)) for b in args.budgets.split(",")} | {DEFAULT: Budget.default()}
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs: dict[str, list[dict]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, scenario in maps(pathlib.Path(tmp), args.map).items():
+            print(f"{name}: {len(scenario.obstacles)} obstacles", flush=True)
+            runs[name] = measure_map(scenario, args.planners.split(","), seeds, budgets)
+            write_json(args.out / "runs.json", runs)
+    write_text(args.out / "table.md", table(runs, list(budgets)))
+    print(table(runs, list(budgets)))
+
+
+if __name__ == "__main__":
+    main()
