@@ -17,6 +17,10 @@ is relative to the shortest successful path any planner found on that map in thi
 optimum), to show what a budget buys.
 
 OUT/runs.json holds every run (written after each map); OUT/table.md the table.
+
+`--first-path` measures instead when BIT* finds its first path, with OMPL's settings and with
+rewire factor 2 and 500 samples a batch (BIT*'s `setStopOnSolnImprovement`, so its solve
+returns at its first path, within 400,000 iterations): OUT/first_path.md.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 from navopt.evaluation.judge import judge
 from navopt.files import write_json, write_text
 from navopt.planners import Budget
+from navopt.planners.ompl import OmplPlanner
 from navopt.registry import PLANNERS as PLANNERS_GROUP
 from navopt.registry import load_plugin
 from navopt.scenario import Scenario
@@ -48,6 +53,8 @@ PLANNERS = {
     "ompl-prmstar": "PRM*",
 }
 DEFAULT = "default"
+BITSTAR_SETTINGS = {"OMPL's": {}, "rewire 2, 500 a batch": {"setRewireFactor": 2.0,
+                                                            "setSamplesPerBatch": 500}}  # fmt: skip
 
 
 def maps(directory: pathlib.Path, files: list[pathlib.Path]) -> dict[str, Scenario]:
@@ -93,6 +100,37 @@ def measure_map(scenario: Scenario, planners, seeds, budgets) -> list[dict]:
     return rows
 
 
+def first_paths(scenario: Scenario, seeds) -> dict[str, list[dict]]:
+    """Per BIT* setting, per seed: the iterations, time and length of its first path."""
+    found = {}
+    for label, setters in BITSTAR_SETTINGS.items():
+
+        def configure(planner, setters=setters):
+            for setter, value in setters.items():
+                getattr(planner, setter)(value)
+            planner.setStopOnSolnImprovement(True)
+
+        bitstar = OmplPlanner("BITstar", configure)
+        found[label] = [run(scenario, bitstar, seed, Budget(400_000)) for seed in seeds]
+    return found
+
+
+def first_path_table(found: dict[str, dict[str, list[dict]]]) -> str:
+    head = "| map | BIT* settings | first path at iteration (seeds) | median | median s | length |"
+    lines = [head, "|---|---|---|---:|---:|---:|"]
+    for name, by_setting in found.items():
+        for label, rows in by_setting.items():
+            ok = [r for r in rows if r["arrived"]]
+            lengths = statistics.median(r["length"] for r in ok) if ok else float("nan")
+            iterations = ", ".join(f"{r['iterations']:,}" for r in rows)
+            lines.append(
+                f"| {name} | {label} | {iterations} "
+                f"| {statistics.median(r['iterations'] for r in rows):,.0f} "
+                f"| {statistics.median(r['time_s'] for r in rows):.2f} | {lengths:.1f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def table(runs: dict[str, list[dict]], labels: list[str]) -> str:
     """Per map and planner, per budget: successes, median planning time, median length over
     the shortest found (default budget: the median iteration budget it ended with too)."""
@@ -131,8 +169,18 @@ def main() -> None:
     parser.add_argument("--planners", default=",".join(PLANNERS))
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--budgets", default="2000,20000", help="fixed iteration budgets")
+    parser.add_argument("--first-path", action="store_true", help="BIT*'s first path instead")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
+    if args.first_path:
+        args.out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            found = {
+                n: first_paths(sc, seeds) for n, sc in maps(pathlib.Path(tmp), args.map).items()
+            }
+        write_text(args.out / "first_path.md", first_path_table(found))
+        print(first_path_table(found))
+        return
     budgets = {b: Budget(int(b)) for b in args.budgets.split(",")} | {DEFAULT: Budget.default()}
     args.out.mkdir(parents=True, exist_ok=True)
     runs: dict[str, list[dict]] = {}
