@@ -185,6 +185,24 @@ def test_a_bad_budget_is_a_planner_error(text):
         Budget.parse(text)
 
 
+def test_the_default_budget_has_stages_and_survives_a_study_store():
+    """2,000 doubled up to 256,000 (the last stage capped), read back from its stored form as
+    the same budget; a cap below the iterations, or with a wall time, is refused."""
+    from navopt.study.definition import _budget as stored_budget
+
+    default = Budget.default()
+    assert default.stages() == [2000, 4000, 8000, 16000, 32000, 64000, 128000, 256000]
+    assert Budget(iterations=3000, until_solution=10_000).stages() == [3000, 6000, 10_000]
+    assert Budget(iterations=2000).stages() == [2000] and Budget.parse("1.5s").stages() == [None]
+    assert [default.used(n) for n in (0, 2000, 2001, 256_000)] == [2000, 2000, 4000, 256_000]
+    assert Budget.from_dict(default.to_dict()) == default
+    assert stored_budget(None) == default.to_dict() == stored_budget(default.to_dict())
+    assert stored_budget("2000") == {"iterations": 2000}
+    for bad in ({"iterations": 10, "until_solution": 5}, {"seconds": 1.0, "until_solution": 5}):
+        with pytest.raises(PlannerError, match="until_solution"):
+            Budget.from_dict(bad)
+
+
 def test_bad_options_and_clearance_are_errors():
     with pytest.raises(PluginError, match="rejected its options"):
         plan(_scenario("env2"), "ompl-rrtstar", options={"goal_bias": 2})

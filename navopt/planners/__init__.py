@@ -69,7 +69,7 @@ class Budget:
         ):
             raise PlannerError(
                 f"budget: until_solution ({self.until_solution}) needs an iteration budget "
-                f"no larger, got iterations={self.iterations}"
+                f"of at most that many, got iterations={self.iterations}"
             )
         if self.seconds is not None and not (math.isfinite(self.seconds) and self.seconds > 0):
             raise PlannerError(f"budget: seconds must be a positive number, got {self.seconds}")
