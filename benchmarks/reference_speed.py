@@ -5,12 +5,13 @@ faster search can be checked to give the same optima.
     python benchmarks/reference_speed.py --scenario wh.json     # and a scenario of your own
     python benchmarks/reference_speed.py --save before.json     # record the lengths
     python benchmarks/reference_speed.py --check before.json    # exit 1 unless equal to 1e-9
-    python benchmarks/reference_speed.py --plan ompl-rrtconnect --budget 20000 --scenario wh.json
+    python benchmarks/reference_speed.py --plan ompl-rrtconnect --scenario wh.json [--budget N]
 
-With --plan, each scenario is planned once instead (`navopt.planners.plan`, seed 0, the
-iteration budget) and the plan's time is printed beside the CPU and wall time of judging it
-cold: the metrics and the four reference searches `navopt plan` runs (at clearance 0 and at the
-path's own, from the start and from the path's end), caches emptied first.
+With --plan, each scenario is planned once instead (`navopt.planners.plan`, seed 0, navopt's
+default budget or --budget iterations) and the plan's time is printed beside the CPU and wall
+time of judging it cold: the metrics and the four reference searches `navopt plan` runs (at
+clearance 0 and at the path's own, from the start and from the path's end), caches emptied
+first.
 
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
@@ -68,7 +69,7 @@ def main() -> None:
     parser.add_argument("--save", type=Path, help="write the lengths here")
     parser.add_argument("--check", type=Path, help="compare the lengths with this file")
     parser.add_argument("--plan", help="time a plan of this planner and its judging instead")
-    parser.add_argument("--budget", type=int, default=2000, help="--plan's iterations")
+    parser.add_argument("--budget", type=int, help="--plan's iterations (default: navopt's)")
     args = parser.parse_args()
     if args.plan:
         plans_and_references(scenarios(args.scenario), args.plan, args.budget)
@@ -101,12 +102,14 @@ def main() -> None:
         sys.exit(1 if differ else 0)
 
 
-def plans_and_references(found: list[Scenario], planner: str, iterations: int) -> None:
+def plans_and_references(found: list[Scenario], planner: str, iterations: int | None) -> None:
     """Each scenario's plan time beside the cold cost of judging it (`plan` from the moment its
     planner returns: the metrics and the reference searches, their caches emptied first)."""
     from navopt.planners import Budget, plan  # noqa: PLC0415
 
-    print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {iterations} iterations")
+    budget = None if iterations is None else Budget(iterations)
+    shown_budget = "navopt's default budget" if budget is None else f"{iterations} iterations"
+    print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {shown_budget}")
     marks: list[float] = []
 
     def judging():
@@ -115,7 +118,7 @@ def plans_and_references(found: list[Scenario], planner: str, iterations: int) -
         marks[:] = time.perf_counter(), time.process_time()
 
     for scenario in found:
-        planned = plan(scenario, planner, seed=0, budget=Budget(iterations), comparing=judging)
+        planned = plan(scenario, planner, seed=0, budget=budget, comparing=judging)
         wall, cpu = time.perf_counter() - marks[0], time.process_time() - marks[1]
         ratio = planned.reference["length_ratio_same_clearance"]
         shown = "not reached" if ratio is None else f"ratio {ratio:.3f}"
