@@ -429,7 +429,7 @@ def test_the_default_budget_grows_until_a_path_where_2000_iterations_fail(tmp_pa
     assert exact.status == "Timeout" and not exact.reached
     res = _invoke("plan", spec, "--planner", "ompl-bitstar")
     assert "reached the goal collision-free" in res.stdout, res.output
-    said = f"of a budget of {used['used']} iterations (the default: 2000, doubled while there"
+    said = f"of a budget of {used['used']} iterations (2000, doubled while there"
     assert f"{said} is no path, up to 256000) (reproducible)" in res.stdout
     assert "budget ran out" not in res.stdout
 

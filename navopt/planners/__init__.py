@@ -134,7 +134,7 @@ def describe_budget(budget: Mapping[str, Any]) -> str:
     rule = f"{budget['iterations']}, doubled while there is no path, up to {cap}"
     if "used" not in budget:
         return f"{rule} iterations"
-    return f"{budget['used']} iterations (the default: {rule})"
+    return f"{budget['used']} iterations ({rule})"
 
 
 @dataclass(frozen=True)

@@ -25,10 +25,9 @@ the tree it has, until one ends with an exact path. PRM* checks for a solution i
 thread every millisecond and alternates growing and expanding its roadmap by the clock, so here
 its roadmap is grown in one thread for the budget (PRM::growRoadmap) and its answer, the
 shortest path through the roadmap, is taken with Dijkstra's algorithm on the roadmap it built
-(at each stage, until it joins start and goal). The path
-simplifier (`simplify=True`: PathSimplifier.simplifyMax, which draws from an OMPL generator
-created after the seed and has no clock in it) is reproducible too; its result is checked
-again by navopt like every path.
+(at each stage, until it joins start and goal). The path simplifier (`simplify=True`:
+PathSimplifier.simplifyMax, which draws from an OMPL generator created after the seed and has
+no clock in it) is reproducible too; its result is checked again by navopt like every path.
 """
 
 from __future__ import annotations
