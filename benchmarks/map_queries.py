@@ -23,7 +23,7 @@ held-out queries:
   scenario's own start and goal (one-off cost: its wall time), then `Roadmap.query` per query;
 - BIT* and RRT-Connect: `navopt.planners.plan(case, name, seed=k)` per query with
   `--planner-budget` iterations each (default: navopt's default budget, 2,000 iterations
-  doubled while the planner has no path, up to 256,000).
+  doubled while the planner has no path, up to the planner's cap).
 
 The planners plan at clearance 0. Every path is judged by `navopt.evaluation.judge.judge` on the
 query's own scenario. A query succeeds when its path reaches the goal collision-free; success is

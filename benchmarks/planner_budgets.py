@@ -8,8 +8,9 @@ Maps: the seven kinds of benchmarks/real_maps.py (its draw of seed 0, one start/
 each), tests/data/maps/aisles.map (one pair drawn by real_maps.pairs from seed 0), and each
 `--map` (the same). Per map, each planner (`--planners`, default RRT-Connect, RRT*, BIT*,
 PRM*) plans the pair with `--seeds` seeds (default 0-4) under each budget: `--budgets` fixed
-iteration budgets (default 2000 and 20000, kept exactly) and navopt's default
-(`Budget.default()`: 2,000 iterations doubled while the planner has no path, up to 256,000).
+iteration budgets (default 2000 and 20000, kept exactly) and navopt's default (2,000
+iterations doubled while the planner has no path, up to the planner's cap: its
+`default_budget`).
 A run is `navopt.planners.plan` without its reference optimum (the reference searches take
 seconds on the MovingAI maps): the planner's call, timed as `time_s`, then its path judged by
 navopt.evaluation.judge; it succeeds when the path reaches the goal collision-free. The length
@@ -93,6 +94,8 @@ def measure_map(scenario: Scenario, planners, seeds, budgets) -> list[dict]:
     for name in planners:
         planner = load_plugin(name, PLANNERS_GROUP).build({})
         for label, budget in budgets.items():
+            if label == DEFAULT:  # as navopt.planners.plan resolves it: the planner's own cap
+                budget = getattr(planner, "default_budget", budget)
             for seed in seeds:
                 row = {"planner": name, "budget": label, "seed": seed}
                 rows.append(row | run(scenario, planner, seed, budget))

@@ -254,8 +254,8 @@ def _at_most(value: int | None, limit: int, option: str) -> None:
 
 
 def _budget(text: str | None):
-    """A planner's `--budget` (default: 2,000 iterations doubled until a path, up to 256,000),
-    within navopt's limit."""
+    """A planner's `--budget` (default: 2,000 iterations doubled until a path, up to the
+    planner's cap), within navopt's limit."""
     from navopt.planners import Budget, PlannerError
 
     try:

@@ -25,7 +25,7 @@ from typer.testing import CliRunner
 from navopt.cli import app
 from navopt.evaluation.metrics import measure
 from navopt.evaluation.navigator import Path
-from navopt.planners import Budget, PlannerError, plan
+from navopt.planners import Budget, PlannerError, describe_budget, plan
 from navopt.registry import PLANNERS, PluginError, find_plugins, survey
 from navopt.scenario import Scenario
 from navopt.solver import read_result
@@ -85,7 +85,9 @@ def test_a_goal_closer_than_the_clearance_ends_the_plan_before_any_iteration(pla
     scenario = scenario.with_query(scenario.start, (goal.x, goal.y))
     result = plan(scenario, planner, clearance=1.0)
     assert result.status == "Invalid goal" and result.iterations == 0 and not result.reached
-    assert result.to_dict()["budget"]["used"] == 2000
+    caps = {"ompl-rrtconnect": 64_000, "ompl-rrtstar": 32_000, "ompl-bitstar": 256_000}
+    expected = {"iterations": 2000, "until_solution": caps.get(planner, 32_000), "used": 2000}
+    assert result.to_dict()["budget"] == expected  # the default with the planner's own cap
 
 
 @pytest.mark.parametrize("planner", PLANNER_NAMES)
@@ -198,6 +200,7 @@ def test_the_default_budget_has_stages_and_survives_a_study_store():
     assert Budget.from_dict(default.to_dict()) == default
     assert stored_budget(None) == default.to_dict() == stored_budget(default.to_dict())
     assert stored_budget("2000") == {"iterations": 2000}
+    assert describe_budget(default.to_dict()).endswith("up to the planner's cap)")  # a study's
     for bad in ({"iterations": 10, "until_solution": 5}, {"seconds": 1.0, "until_solution": 5}):
         with pytest.raises(PlannerError, match="until_solution"):
             Budget.from_dict(bad)

@@ -9,10 +9,12 @@ for a field path
 
 The default budget is reproducible: a number of planner iterations, never the clock, so the
 same seed gives the same path. It scales itself to the map by the planner's own progress: 2,000
-iterations, then, while the planner has no path, its total doubled (4,000, 8,000, ...) up to
-256,000. A fixed 2,000 failed on large maps (BIT* counts one edge of its queue as an iteration
-and needs 15,000-40,000 on MovingAI's 256 x 256 maps). An explicit budget is kept exactly. A
-wall-time budget is available and marks the result `reproducible: false`.
+iterations, then, while the planner has no path, its total doubled (4,000, 8,000, ...) up to a
+cap, 256,000 unless the planner has its own default (`default_budget`, as the OMPL planners
+do: a query without a path must not cost RRT* or PRM* minutes and gigabytes). A fixed 2,000
+failed on large maps (BIT* counts one edge of its queue as an iteration and needs
+15,000-40,000 on MovingAI's 256 x 256 maps). An explicit budget is kept exactly. A wall-time
+budget is available and marks the result `reproducible: false`.
 
 A `PlanResult` file carries the keys of a solve result that apply to a path (path, reached,
 collision, metrics, the reference and length ratios, time_s, scenario_spec), plus `planner`,
@@ -97,9 +99,10 @@ class Budget:
         return next((limit for limit in stages if limit >= (iterations or 0)), stages[-1])
 
     @classmethod
-    def default(cls) -> Budget:
-        """navopt's default: 2,000 iterations, doubled while there is no path, up to 256,000."""
-        return cls(iterations=DEFAULT_ITERATIONS, until_solution=DEFAULT_UNTIL_SOLUTION)
+    def default(cls, until_solution: int = DEFAULT_UNTIL_SOLUTION) -> Budget:
+        """navopt's default: 2,000 iterations, doubled while there is no path, up to
+        `until_solution` (a planner's `default_budget` sets its own)."""
+        return cls(iterations=DEFAULT_ITERATIONS, until_solution=until_solution)
 
     @classmethod
     def parse(cls, text: str) -> Budget:
@@ -132,6 +135,11 @@ def describe_budget(budget: Mapping[str, Any]) -> str:
         return f"{budget['iterations']} iterations"
     cap = budget["until_solution"]
     rule = f"{budget['iterations']}, doubled while there is no path, up to {cap}"
+    if budget == Budget.default().to_dict():  # as stored: each planner resolves it
+        return (
+            f"navopt's default ({budget['iterations']} iterations, doubled while there is no "
+            "path, up to the planner's cap)"
+        )
     if "used" not in budget:
         return f"{rule} iterations"
     return f"{budget['used']} iterations ({rule})"
@@ -228,11 +236,12 @@ def plan(
         scenario = Scenario.load(scenario)
     if not (math.isfinite(clearance) and clearance >= 0):
         raise PlannerError(f"clearance must be a finite number >= 0, got {clearance}")
-    budget = budget or Budget.default()
     options = dict(options or {})
     planner = load_plugin(name, PLANNERS).build(options)
     if not callable(getattr(planner, "plan", None)):
         raise PluginError(f"planner {name!r} is broken: its factory returned no plan() method")
+    if budget is None or budget == Budget.default():  # the planner's own default, if it has one
+        budget = getattr(planner, "default_budget", Budget.default())
     started = time.perf_counter()
     planned = planner.plan(
         scenario, seed=seed, clearance=clearance, budget=budget, simplify=simplify

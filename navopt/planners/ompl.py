@@ -132,13 +132,21 @@ def _ompl_seed(seed: int) -> int:
     return seed + 1
 
 
+# The default budget's cap per planner: at least four times the most any of the 11 maps of
+# docs/results.md ("Planner budgets") needed; a query without a path (env2, its goal walled in)
+# then costs RRT-Connect 3.5 s, RRT* 4.7 s, PRM* 7.7 s (0.56 GB), BIT* 12 s on 2 busy cores,
+# where at 256,000 RRT* took 113 s and PRM* 283 s and 3.9 GB.
+UNTIL_SOLUTION = {"RRTConnect": 64_000, "RRTstar": 32_000, "BITstar": 256_000, "PRMstar": 32_000}
+
+
 class OmplPlanner:
     """One OMPL geometric planner, configured by `configure(planner)` from the factory's
-    options."""
+    options; `default_budget` is navopt's default with this planner's cap."""
 
     def __init__(self, kind: str, configure: Callable | None = None):
         self.kind = kind
         self.configure = configure
+        self.default_budget = Budget.default(UNTIL_SOLUTION[kind])
 
     def plan(
         self, scenario: Scenario, *, seed: int, clearance: float, budget: Budget, simplify: bool
