@@ -236,15 +236,17 @@ def test_a_goal_no_grid_node_reaches_gives_a_blocked_guide_not_an_error():
     [
         ({128, 256, 512}, [128], 128),  # the first grid reaches every training query
         ({256, 512}, [128, 256], 256),
-        (set(), [128, 256, 512], 128),  # none does: the first of the best
+        ({512}, [128, 256], 128),  # 256 gains nothing over 128: no third run
+        (set(), [128, 256], 128),  # none does: the first of the best
     ],
 )
 def test_a_tuning_doubles_the_guide_while_a_training_query_is_missed(
     monkeypatch, reached_on, tried, kept
 ):
     """Where the field tuned on the 128-node guide misses a training query, the tuning runs
-    again on 256 and then 512 nodes, and keeps the first run of the best training success (here
-    each run's training answers are marked missed unless its grid is in `reached_on`)."""
+    again on 256 and then 512 nodes while a finer grid reaches more, and keeps the first run of
+    the best training success (here each run's training answers are marked missed unless its
+    grid is in `reached_on`)."""
     from navopt.tuning import tuned as tuned_module
 
     real = tuned_module._tuned_on

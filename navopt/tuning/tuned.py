@@ -232,8 +232,9 @@ def tune(
     on `heldout` ones. The model's options start from its `query_options` where neither the
     scenario nor `model_options` set them (the guided model's coarser guide, for fast queries);
     where the tuned field leaves a training query unreached, the tuning runs again on the model's
-    `finer` options, while there are finer ones the caller did not set, and keeps the first run
-    of the best training success: the held-out queries never choose. Raises TuningError,
+    `finer` options, while there are finer ones the caller did not set and the last ones reached
+    more training queries than the ones before, and keeps the first run of the best training
+    success: the held-out queries never choose. Raises TuningError,
     ScenarioError or PluginError for bad input."""
     chosen = {**scenario.model_options, **(model_options or {})}
     own = {**scenario.field_model.query_options, **chosen}
@@ -250,8 +251,10 @@ def tune(
         runs.append(_tuned_on(scenario.with_model_options(own), queries, algo, seed, options,
                               stop, progress))  # fmt: skip
         finer = scenario.field_model.finer(own)
+        gained = len(runs) == 1 or runs[-1].success > runs[-2].success
         if (
             runs[-1].success == 1
+            or not gained
             or finer is None
             or any(finer.get(key) != own.get(key) for key in chosen)
         ):
