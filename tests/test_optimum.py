@@ -702,3 +702,24 @@ def test_a_heap_that_grows_gives_the_same_optimum(monkeypatch):
     monkeypatch.setattr(optimum, "_HEAP_ROOM", 0)
     grown = shortest_path(s, 0.1, arrival=s.tolerance)
     assert grown.length == roomy.length and np.array_equal(grown.points, roomy.points)
+
+
+@pytest.mark.parametrize("lazy_room", [0, 1000])
+def test_segments_tested_when_pushed_or_when_popped_give_the_same_optima(monkeypatch, lazy_room):
+    """Segments are pushed untested until the heap holds _LAZY_ROOM entries a point, then tested
+    when pushed: every segment tested when pushed (0) or none (1000) gives the same lengths, on
+    the paper's maps and navigation2's depot (walls one pixel thick)."""
+    from navopt.geometry import optimum
+    from navopt.importers import import_map
+
+    spec = import_map(
+        DEPOT, (19.236242957107923, 4.14122605627541), (1.2374004228730797, 0.2536992053629216)
+    )
+    cases = [(Scenario.load(SCENARIOS / f"{n}.json"), c) for n in sorted(BEFORE) for c in (0, 0.1)]
+    cases += [(Scenario.from_dict(spec), 0.0), (Scenario.from_dict(spec), 0.1)]
+    expected = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
+    optimum._solve.cache_clear()
+    monkeypatch.setattr(optimum, "_LAZY_ROOM", lazy_room)
+    assert [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases] == pytest.approx(
+        expected, abs=1e-9
+    )

@@ -6,10 +6,12 @@ line tangent to the obstacle there, so the graph's nodes are start, goal and the
 vertices (a hole ring's are the hole polygon's reflex ones), and only tangent segments are tested
 for visibility. A* (the straight distance to the goal is a consistent heuristic) builds the graph
 lazily, in one compiled loop: a vertex's tangent segments are found when it is settled, and only
-those through which a path could beat the goal's best so far are pushed, and a segment is tested
-only when it is popped, against a grid of the free region's outline edges (a certain proper
-crossing rejects a segment), then, where rounding leaves that open, by `shapely.covers`. It stops
-when the goal is settled.
+those through which a path could beat the goal's best so far are pushed; a segment is tested
+when it is popped (once its point is settled, the rest of its segments never are), or, once the
+heap holds _LAZY_ROOM entries a point, when it is pushed (holding every untested segment took
+4.7 GB on a 1024² city), against a grid of the free region's outline edges (a certain proper
+crossing rejects a segment), then, where rounding leaves that open, by `shapely.covers`. It
+stops when the goal is settled.
 That gives the exact optimum of the polygonal free region, the same as Dijkstra on the whole
 tangent graph, without its N × N arrays (the 4,304-edge city of benchmarks/city.py at c = 0.5
 has 38,000 outline vertices).
@@ -259,10 +261,10 @@ def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...
 def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     """A* from point 0 to point 1 over the tangent visibility graph, built lazily (`_astar`): a
     point's tangent segments are found when it is settled and pushed untested; a segment is
-    tested against a grid of the free region's outline (`_visibility`) only when it is popped,
-    so most segments to a point are never tested once the point is settled (the goal's are
-    tested at once: the goal's length so far bounds which segments are worth pushing). The few
-    the grid cannot decide go to `shapely.covers`, here, between two calls of `_astar`. The
+    tested against a grid of the free region's outline (`_visibility`) when it is popped, so
+    most segments to a point are never tested once the point is settled; the goal's, and every
+    segment once the heap holds _LAZY_ROOM entries a point, are tested when pushed. The few the
+    grid cannot decide go to `shapely.covers`, here, between two calls of `_astar`. The
     Euclidean distance to the goal is consistent, so the first visible segment popped for a
     point gives its shortest length, and A* settles the goal at the same distance as Dijkstra
     on the whole graph. Returns the point indices from goal back to start, or None if the goal
@@ -286,8 +288,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     verdict = 0
     while True:
         code = _astar(
-            verdict, points, heuristic, unit_before, unit_after, before, after, cells,
-            *region.outline, dist, pred, done, *heap.arrays,
+            verdict, _LAZY_ROOM * n, points, heuristic, unit_before, unit_after, before, after,
+            cells, *region.outline, dist, pred, done, *heap.arrays,
         )  # fmt: skip
         verdict = 0
         if code == _GROW:
@@ -309,6 +311,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
 _FINISHED, _UNSURE, _GROW = 0, 1, 2
 # The heap's first room, in entries per point; it doubles when a settled point might overfill it.
 _HEAP_ROOM = 4
+# Entries a point up to which segments are pushed untested; beyond, each is tested when pushed.
+_LAZY_ROOM = 8
 
 
 @dataclass
@@ -364,11 +368,12 @@ class _Heap:
 
 @numba.njit(cache=True)
 def _astar(
-    verdict, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
+    verdict, lazy, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
     dist, pred, done, key, point, origin, length, size, pending, pending_length,
 ):  # fmt: skip
-    """Run A* until the goal is settled or the heap is empty (_FINISHED), an edge that the
-    outline grid cannot decide is popped (_UNSURE: its ends are left in `pending`, and the next
+    """Run A* until the goal is settled or the heap is empty (_FINISHED), segments pushed
+    untested while the heap holds fewer than `lazy` entries, an edge that the outline grid
+    cannot decide is popped (_UNSURE: its ends are left in `pending`, and the next
     call brings its `verdict`: 1 visible, -1 not), or the heap might not hold the next settled
     point's edges (_GROW)."""
     n = points.shape[0]
@@ -387,15 +392,17 @@ def _astar(
                                   cells, near, through)  # fmt: skip
             for k in range(m):
                 w, d = near[k], through[k]
-                if w == 1:  # the goal's edges are tested at once: its length bounds the rest
+                # The goal's edges are tested at once (its length bounds the rest), and every
+                # edge once the heap holds _LAZY_ROOM entries a point (it holds each untested).
+                if w == 1 or size[0] >= lazy:
                     one[0] = w
                     seen = _visibility(v, one, points, before, after, unit_before, unit_after,
                                        seg, grid)[0]  # fmt: skip
-                    if seen > 0:
-                        dist[1], pred[1] = d, v
-                        _heap_push(key, point, origin, length, size, d, 1, -1, d)
-                        continue
                     if seen < 0:
+                        continue
+                    if seen > 0:
+                        dist[w], pred[w] = d, v
+                        _heap_push(key, point, origin, length, size, d + heuristic[w], w, -1, d)
                         continue
                 _heap_push(key, point, origin, length, size, d + heuristic[w], w, v, d)
             v = -1
