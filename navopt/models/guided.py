@@ -332,15 +332,21 @@ def _spread(distance: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, inline="always")
-def sample(grid, x, y, x0, y0, hx, hy):
-    """Bilinear interpolation of `grid` at (x, y), clamped to the grid."""
+def _cell(grid, x, y, x0, y0, hx, hy):
+    """The grid cell (column i, row j) that holds (x, y), clamped to the grid, and the point's
+    place in it (tx, ty in [0, 1]): what a bilinear sample weighs its four corners by."""
     ny, nx = grid.shape
     fx = min(max((x - x0) / hx, 0.0), nx - 1.0)
     fy = min(max((y - y0) / hy, 0.0), ny - 1.0)
     i = min(int(fx), nx - 2)
     j = min(int(fy), ny - 2)
-    tx = fx - i
-    ty = fy - j
+    return i, j, fx - i, fy - j
+
+
+@numba.njit(cache=True, inline="always")
+def sample(grid, x, y, x0, y0, hx, hy):
+    """Bilinear interpolation of `grid` at (x, y), clamped to the grid."""
+    i, j, tx, ty = _cell(grid, x, y, x0, y0, hx, hy)
     return (1.0 - ty) * ((1.0 - tx) * grid[j, i] + tx * grid[j, i + 1]) + ty * (
         (1.0 - tx) * grid[j + 1, i] + tx * grid[j + 1, i + 1]
     )
@@ -365,13 +371,7 @@ def sample_free(grid, x, y, x0, y0, hx, hy):
     where no free corner carries weight. `sample` mixes in BLOCKED, so in a passage about a
     cell wide (one row of free nodes between blocked ones) that share, not T, would order the
     look-ahead's samples (docs/model.md, "One-cell aisles")."""
-    ny, nx = grid.shape
-    fx = min(max((x - x0) / hx, 0.0), nx - 1.0)
-    fy = min(max((y - y0) / hy, 0.0), ny - 1.0)
-    i = min(int(fx), nx - 2)
-    j = min(int(fy), ny - 2)
-    tx = fx - i
-    ty = fy - j
+    i, j, tx, ty = _cell(grid, x, y, x0, y0, hx, hy)
     free = 0.0
     total = 0.0
     clean = True
