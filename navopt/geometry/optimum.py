@@ -270,7 +270,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     on the whole graph. Returns the point indices from goal back to start, or None if the goal
     cannot be reached."""
     n = len(points)
-    # The corners in the order of the point grid's cells, so that a cell's are adjacent in memory.
+    # The corners in the order of the point grid's cells, so that a cell's are adjacent in memory
+    # (the grid is built again on them: its cells are the same, its point order is not).
     items = _point_cells(points)[3]
     kept = items[items >= 2] - 2
     points = np.vstack([points[:2], points[2:][kept]])
@@ -371,11 +372,11 @@ def _astar(
     verdict, lazy, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
     dist, pred, done, key, point, origin, length, size, pending, pending_length,
 ):  # fmt: skip
-    """Run A* until the goal is settled or the heap is empty (_FINISHED), segments pushed
-    untested while the heap holds fewer than `lazy` entries, an edge that the outline grid
-    cannot decide is popped (_UNSURE: its ends are left in `pending`, and the next
-    call brings its `verdict`: 1 visible, -1 not), or the heap might not hold the next settled
-    point's edges (_GROW)."""
+    """Run A* (segments pushed untested while the heap holds fewer than `lazy` entries) until
+    the goal is settled or the heap is empty (_FINISHED), a segment that the outline grid cannot
+    decide is popped (_UNSURE: its ends are left in `pending`, and the next call brings its
+    `verdict`: 1 visible, -1 not), or the heap might not hold the next settled point's segments
+    (_GROW)."""
     n = points.shape[0]
     near, through = np.empty(n, dtype=np.int64), np.empty(n)  # one settled point's edges
     one = np.empty(1, dtype=np.int64)
