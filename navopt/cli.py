@@ -324,6 +324,15 @@ AlgorithmOptions = Annotated[
     list[str] | None,
     typer.Option("--option", "-o", help="Algorithm option key=value (repeatable)."),
 ]
+# Where the runs of a study or a bench go, shared by both.
+AlgorithmsOption = Annotated[
+    list[str] | None,
+    typer.Option(help="Algorithm (repeatable).", autocompletion=_complete_algorithm),
+]
+WorkersOption = Annotated[int | None, typer.Option(min=1, help="Local processes.")]
+SchedulerOption = Annotated[
+    str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
+]
 ResultArg = Annotated[Path, typer.Argument(help="A result JSON from `navopt solve --out`.")]
 ResultScenarioOption = Annotated[
     Path | None, typer.Option(help="Scenario file, if the result does not embed it.")
@@ -980,17 +989,12 @@ def study(
     scenarios: Annotated[
         list[Path] | None, typer.Argument(help="Scenario files.", show_default=False)
     ] = None,
-    algo: Annotated[
-        list[str] | None,
-        typer.Option(help="Algorithm (repeatable).", autocompletion=_complete_algorithm),
-    ] = None,
+    algo: AlgorithmsOption = None,
     runs: Annotated[int, typer.Option(min=1, help="Runs per scenario and algorithm.")] = 15,
     store: Annotated[Path, typer.Option(help="SQLite store; rerun to resume.")] = Path("study.db"),
     out: Annotated[Path, typer.Option(help="Report directory.")] = Path("study"),
-    workers: Annotated[int | None, typer.Option(min=1, help="Local processes.")] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
-    ] = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     max_evals: MaxEvalsOption = None,
     stall: StallOption = STALL_GENERATIONS,
     max_generations: MaxGenerationsOption = MAX_GENERATIONS,
@@ -1140,18 +1144,13 @@ def bench(
     suite: Annotated[
         str, typer.Argument(help="Suite: a shipped name (paper, traps, maps, ...) or a file.")
     ],
-    algo: Annotated[
-        list[str] | None,
-        typer.Option(help="Algorithm (repeatable).", autocompletion=_complete_algorithm),
-    ] = None,
+    algo: AlgorithmsOption = None,
     runs: Annotated[int, typer.Option(min=1, help="Runs per instance and algorithm.")] = 5,
     budget: Annotated[int, typer.Option(min=1, help="Evaluations per run.")] = 1000,
     store: Annotated[Path, typer.Option(help="SQLite store; rerun to resume.")] = Path("bench.db"),
     out: Annotated[Path, typer.Option(help="Report directory.")] = Path("bench"),
-    workers: Annotated[int | None, typer.Option(min=1, help="Local processes.")] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address, e.g. tcp://host:8786.")
-    ] = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     budgets: Annotated[
         str | None,
         typer.Option(help="Evaluations of the fixed-budget tables (default: 100, 1000, ..., B)."),
