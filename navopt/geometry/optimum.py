@@ -270,10 +270,12 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     on the whole graph. Returns the point indices from goal back to start, or None if the goal
     cannot be reached."""
     n = len(points)
-    # The corners in the order of the point grid's cells, so that a cell's are adjacent in memory
-    # (the grid is built again on them: its cells are the same, its point order is not).
-    items = _point_cells(points)[3]
-    kept = items[items >= 2] - 2
+    # The corners in the order of the point grid's cells, so that a cell's are adjacent in memory;
+    # the grid's cells stay, its items are renumbered (start and goal keep 0 and 1).
+    geo, dims, start, items = _point_cells(points)
+    corner = items >= 2
+    kept = items[corner] - 2
+    cells = geo, dims, start, np.where(corner, np.cumsum(corner) + 1, items)
     points = np.vstack([points[:2], points[2:][kept]])
     before, after = region.before[kept], region.after[kept]
     unit_before = _unit(before - points[2:])
@@ -285,7 +287,6 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     dist[0] = 0.0
     heap = _Heap.empty(_HEAP_ROOM * n + 16)
     heap.push(heuristic[0], 0, -1, 0.0)
-    cells = _point_cells(points)
     verdict = 0
     while True:
         code = _astar(
