@@ -286,7 +286,7 @@ def tune(
                 "training_success": r.success,
             }
             for r in runs
-        ],  # fmt: skip
+        ],
     )
     answers = {"training": best.training, "heldout": [answer(on, tuned, s, g) for s, g in heldout]}
     tuned = replace(tuned, figures={name: judged(rows) for name, rows in answers.items() if rows})
