@@ -2,6 +2,7 @@
 for, and agreement with an unpruned visibility graph (every vertex pair tested) in networkx."""
 
 import math
+from fractions import Fraction
 from pathlib import Path
 
 import networkx as nx
@@ -618,26 +619,12 @@ def test_the_faster_search_gives_an_imported_maps_lengths_as_before():
         assert shortest_path(s, c, arrival=s.tolerance).length == pytest.approx(before, abs=1e-9)
 
 
-@pytest.mark.parametrize(
-    ("path", "c"),
-    [(SCENARIOS / "env2.json", 0.0), (SCENARIOS / "env2.json", 0.3), (DEPOT, 0.0), (DEPOT, 0.1)],
-)
-def test_the_outline_verdicts_agree_with_shapely(path, c):
-    """Every segment `_visibility` calls certain, from a hundred corners to their tangent
-    candidates: shapely.covers says the same."""
+def _verdicts(s: Scenario, c: float, corners: int = 100):
+    """`_visibility`'s verdicts on the segments from about `corners` corners to their tangent
+    candidates (as if each corner were settled first, so every candidate is shorter), with the
+    segments and the region."""
     from navopt.geometry import optimum
-    from navopt.importers import import_map
 
-    if path.suffix == ".json":
-        s = Scenario.load(path)
-    else:
-        s = Scenario.from_dict(
-            import_map(
-                path,
-                (19.236242957107923, 4.14122605627541),
-                (1.2374004228730797, 0.2536992053629216),
-            )
-        )
     region = optimum._region(
         tuple(map(float, s.bounds)),
         tuple(map(float, s.goal)),
@@ -651,25 +638,102 @@ def test_the_outline_verdicts_agree_with_shapely(path, c):
     cells = optimum._point_cells(points)
     n = len(points)
     done, dist = np.zeros(n, dtype=bool), np.full(n, np.inf)
-    certain = tested = 0
-    for u in range(0, n, max(1, n // 100)):
+    seen, ends = [], []
+    for u in range(0, n, max(1, n // corners)):
         dist[:] = np.inf
-        dist[u] = 0.0  # as if u were settled first: every tangent candidate is shorter
+        dist[u] = 0.0
         near, through = np.empty(n, dtype=np.int64), np.empty(n)
         m = optimum._shorter_tangents(
             u, points, unit_before, unit_after, done, dist, np.zeros(n), cells, near, through
         )
-        near = near[:m]
-        seen = optimum._visibility(
-            u, near, points, region.before, region.after, unit_before, unit_after, *region.outline
+        seen.append(optimum._visibility(u, near[:m], points, *region.outline))
+        ends.append(np.stack([np.broadcast_to(points[u], (m, 2)), points[near[:m]]], 1))
+    return np.concatenate(seen), np.concatenate(ends), region
+
+
+def _exact_orient(a, b, c) -> int:
+    a, b, c = ((Fraction(float(x)), Fraction(float(y))) for x, y in (a, b, c))
+    det = (a[0] - c[0]) * (b[1] - c[1]) - (a[1] - c[1]) * (b[0] - c[0])
+    return (det > 0) - (det < 0)
+
+
+def _crosses_exactly(ends, region) -> bool:
+    """Whether segment `ends` crosses an outline edge properly, in rational arithmetic."""
+    a, b = ends
+    segments = region.outline[0]
+    return any(
+        _exact_orient(a, b, e[:2]) * _exact_orient(a, b, e[5:7]) < 0
+        and _exact_orient(e[:2], e[5:7], a) * _exact_orient(e[:2], e[5:7], b) < 0
+        for e in segments
+    )
+
+
+@pytest.mark.parametrize(
+    ("path", "c"),
+    [(SCENARIOS / "env2.json", 0.0), (SCENARIOS / "env2.json", 0.3), (DEPOT, 0.0), (DEPOT, 0.1)],
+)
+def test_the_outline_verdicts_are_certain_and_agree_with_shapely(path, c):
+    """Every verdict of `_visibility` on a hundred corners' tangent candidates is certain on
+    these maps (the depot's walls are one pixel thick: collinear corners everywhere), and
+    shapely.covers says the same, but where GEOS's double-double arithmetic misses a crossing
+    that exact rational arithmetic finds (a segment that clips a pixel's corner by 1e-15)."""
+    from navopt.importers import import_map
+
+    if path.suffix == ".json":
+        s = Scenario.load(path)
+    else:
+        s = Scenario.from_dict(
+            import_map(
+                path,
+                (19.236242957107923, 4.14122605627541),
+                (1.2374004228730797, 0.2536992053629216),
+            )
         )
-        sure = seen != 0
-        ends = np.stack([np.broadcast_to(points[u], (sure.sum(), 2)), points[near[sure]]], 1)
-        assert np.array_equal(
-            shapely.covers(region.free, shapely.linestrings(ends)), seen[sure] > 0
-        )
-        certain, tested = certain + sure.sum(), tested + len(near)
-    assert certain > 0.8 * tested  # most verdicts are certain, so this tests something
+    seen, ends, region = _verdicts(s, c)
+    assert len(seen) > 300 and np.all(seen != 0)
+    covered = shapely.covers(region.free, shapely.linestrings(ends))
+    differ = np.flatnonzero(covered != (seen > 0))
+    assert len(differ) < 0.001 * len(seen)
+    assert all(seen[k] < 0 and _crosses_exactly(ends[k], region) for k in differ)
+
+
+@st.composite
+def pixel_maps(draw):
+    """Obstacles of unit cells on a small integer grid, so that corners line up along rows,
+    columns and diagonals, and a start and goal at cell centres (on integers GEOS is exact)."""
+    side = draw(st.integers(4, 9))
+    cells = draw(st.lists(st.tuples(st.integers(0, side - 1), st.integers(0, side - 1)),
+                          min_size=1, max_size=side * side // 2))  # fmt: skip
+    blocked = shapely.union_all([shapely.box(x, y, x + 1, y + 1) for x, y in set(cells)])
+    free = [(x + 0.5, y + 0.5) for x in range(side) for y in range(side) if (x, y) not in cells]
+    assume(len(free) >= 2)
+    start, goal = draw(st.sampled_from(free)), draw(st.sampled_from(free))
+    assume(start != goal)
+    obstacles = [[list(p) for p in shapely.get_coordinates(part.exterior)[:-1]]
+                 for part in shapely.get_parts(blocked)]  # fmt: skip
+    holes = [len(part.interiors) for part in shapely.get_parts(blocked)]
+    assume(not any(holes))  # the scenario format takes simple polygons
+    return scenario(obstacles, start, goal, bounds=(0, 0, side, side), tolerance=0.1)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(pixel_maps())
+def test_outline_verdicts_on_pixel_maps_are_exact(s):
+    """On pixel maps, where segments run along walls and through other corners, every verdict is
+    certain but where the outline pinches (two cells touching at a corner), and each certain one
+    is shapely's; the optimum is the unpruned graph's."""
+    seen, ends, region = _verdicts(s, 0.0, corners=1000)
+    covered = shapely.covers(region.free, shapely.linestrings(ends)) if len(ends) else []
+    assert np.array_equal(covered[seen != 0], seen[seen != 0] > 0)
+    pinched = region.outline[2].any()
+    assert pinched or np.all(seen != 0)
+    try:
+        expected = unpruned_length(s, 0.0)
+    except nx.NetworkXNoPath:
+        with pytest.raises(NoPathError):
+            shortest_path(s)
+        return
+    assert optimal_length(s) == pytest.approx(expected, rel=1e-12)
 
 
 def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkeypatch):

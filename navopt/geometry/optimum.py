@@ -3,15 +3,17 @@ start to goal, optionally keeping a clearance c from every obstacle and from the
 
 A shortest path among polygons bends only at convex obstacle vertices and leaves each bend along a
 line tangent to the obstacle there, so the graph's nodes are start, goal and the convex outline
-vertices (a hole ring's are the hole polygon's reflex ones), and only tangent segments are tested
-for visibility. A* (the straight distance to the goal is a consistent heuristic) builds the graph
-lazily, in one compiled loop: a vertex's tangent segments are found when it is settled, and only
-those through which a path could beat the goal's best so far are pushed; a segment is tested
-when it is popped (once its point is settled, the rest of its segments never are), or, once the
-heap holds _LAZY_ROOM entries a point, when it is pushed (holding every untested segment took
-4.7 GB on a 1024² city), against a grid of the free region's outline edges (a certain proper
-crossing rejects a segment), then, where rounding leaves that open, by `shapely.covers`. It
-stops when the goal is settled.
+vertices (a hole ring's are the hole polygon's reflex ones; where obstacles touch at a point, each
+obstacle wedge there), and only tangent segments are tested for visibility. A* (the straight
+distance to the goal is a consistent heuristic) builds the graph lazily, in one compiled loop: a
+vertex's tangent segments are found when it is settled, and only those through which a path could
+beat the goal's best so far are pushed; a segment is tested when it is popped (once its point is
+settled, the rest of its segments never are), or, once the heap holds _LAZY_ROOM entries a point,
+when it is pushed (holding every untested segment took 4.7 GB on a 1024² city), against a grid of
+the free region's outline edges, exactly (navopt.geometry.predicates: a segment that runs along a
+wall or through other corners, as on every pixel map, is decided as surely as any other), and by
+`shapely.covers` only where it meets a point the outline passes twice. It stops when the goal is
+settled.
 That gives the exact optimum of the polygonal free region, the same as Dijkstra on the whole
 tangent graph, without its N × N arrays (the 4,304-edge city of benchmarks/city.py at c = 0.5
 has 38,000 outline vertices).
@@ -43,6 +45,7 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from navopt.geometry.predicates import orient
 from navopt.geometry.spatial import axis_range, build_grid, cell_size
 from navopt.geometry.workspace import AX, AY, BX, BY, pack_edges
 
@@ -57,9 +60,6 @@ _TANGENT_TOL = 1e-9
 # Relative shrink of the clearance a path is compared at, so that rounding never puts the path's
 # own nearest point inside the buffered outline (against_optimum).
 _MARGIN = 1e-9
-# Relative bound above which an orientation test's sign is certain: far above the (3 + 16ε)ε
-# that rounding can reach (Shewchuk), so a crossing it reports is one GEOS reports too.
-_ORIENT_TOL = 1e-12
 
 
 class NoPathError(ValueError):
@@ -231,31 +231,45 @@ def _check_free(name: str, xy: tuple[float, float], region: _Region, clearance: 
 def _corners(blocked: BaseGeometry, room: BaseGeometry) -> tuple[np.ndarray, ...]:
     """The convex corners of the blocked region that lie in the room (interior angle below 180°
     on the obstacle side, up to a relative _TANGENT_TOL, so that a corner too flat to tell stays),
-    each with its two ring neighbours (the tangent test needs them). A shortest path never bends
-    at a reflex vertex. Hole rings count: they bound free space, and their convex corners are the
-    hole polygon's reflex ones."""
-    coords, before, after = [], [], []
-    for polygon in shapely.get_parts(blocked):
-        rings = [polygon.exterior, *polygon.interiors]
-        for k, ring in enumerate(rings):
-            xy = shapely.get_coordinates(ring)[:-1]
-            prev, succ = np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0)
-            u, w = xy - prev, succ - xy
-            turn = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]  # > 0: a left turn
-            # The obstacle lies left of a ring that runs counterclockwise round it, or clockwise
-            # round one of its holes: a left turn then is a convex corner of the obstacle.
-            if (k == 0) != shapely.is_ccw(ring):
-                turn = -turn
-            scale = np.hypot(u[:, 0], u[:, 1]) * np.hypot(w[:, 0], w[:, 1])
-            keep = turn >= -_TANGENT_TOL * scale
-            coords.append(xy[keep])
-            before.append(prev[keep])
-            after.append(succ[keep])
-    if not coords:
-        return (np.zeros((0, 2)),) * 3
-    vertices, before, after = np.vstack(coords), np.vstack(before), np.vstack(after)
-    inside = shapely.covers(room, shapely.points(vertices))
-    return vertices[inside], before[inside], after[inside]
+    each with the ends of its two edges (the tangent test needs them). A shortest path never
+    bends at a reflex vertex. Hole rings count: they bound free space, and their convex corners
+    are the hole polygon's reflex ones. Where the outline passes a point more than once (a
+    pinch: obstacles that touch there, say diagonal cells of a grid map) the obstacle round it
+    is several wedges, each a corner of its own, whichever ring each edge belongs to."""
+    _, xy, before, after = _ring_vertices(blocked)
+    # Round each point, its passes' edges by direction: the obstacle lies left of each ring, so
+    # the wedge counterclockwise from an outgoing edge up to the next edge round the point is
+    # obstacle (at a single pass, up to the pass's own incoming edge).
+    ends = np.concatenate([after, before])
+    around = np.concatenate([xy, xy])
+    toward = xy[ends] - around
+    following = _same_point_cycles(around, np.arctan2(toward[:, 1], toward[:, 0]))
+    first, last = xy[after], xy[ends[following[: len(xy)]]]
+    u, w = first - xy, last - xy
+    turn = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]  # > 0: an obstacle wedge below 180°
+    scale = np.hypot(u[:, 0], u[:, 1]) * np.hypot(w[:, 0], w[:, 1])
+    keep = turn >= -_TANGENT_TOL * scale
+    keep[keep] = shapely.intersects_xy(room, *xy[keep].T)  # a point intersects what covers it
+    return xy[keep], first[keep], last[keep]
+
+
+def _ring_vertices(geometry: BaseGeometry) -> tuple:
+    """The geometry's polygons, turned so that each lies left of its rings (shells
+    counterclockwise, holes clockwise), and their ring vertices in ring order without the
+    closing repeat, with the index of each one's neighbour before and after it on its ring."""
+    polygons = shapely.orient_polygons(shapely.get_parts(geometry))
+    xy, ring = shapely.get_coordinates(shapely.get_rings(polygons), return_index=True)
+    closing = np.r_[ring[1:] != ring[:-1], True]
+    xy, ring = xy[~closing], ring[~closing]
+    index = np.arange(len(ring))
+    first = np.searchsorted(ring, ring)
+    size = np.bincount(ring)[ring] if len(ring) else ring
+    return (
+        polygons,
+        xy,
+        first + (index - first - 1) % size,
+        first + (index - first + 1) % size,
+    )
 
 
 def _search(points: np.ndarray, region: _Region) -> list[int] | None:
@@ -264,7 +278,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     tested against a grid of the free region's outline (`_visibility`) when it is popped, so
     most segments to a point are never tested once the point is settled; the goal's, and every
     segment once the heap holds _LAZY_ROOM entries a point, are tested when pushed. The few the
-    grid cannot decide go to `shapely.covers`, here, between two calls of `_astar`. The
+    grid cannot decide (they meet a pinch) go to `shapely.covers`, here, between two calls of
+    `_astar`. The
     Euclidean distance to the goal is consistent, so the first visible segment popped for a
     point gives its shortest length, and A* settles the goal at the same distance as Dijkstra
     on the whole graph. Returns the point indices from goal back to start, or None if the goal
@@ -277,9 +292,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     kept = items[corner] - 2
     cells = geo, dims, start, np.where(corner, np.cumsum(corner) + 1, items)
     points = np.vstack([points[:2], points[2:][kept]])
-    before, after = region.before[kept], region.after[kept]
-    unit_before = _unit(before - points[2:])
-    unit_after = _unit(after - points[2:])
+    unit_before = _unit(region.before[kept] - points[2:])
+    unit_after = _unit(region.after[kept] - points[2:])
     heuristic = np.hypot(*(points - points[1]).T)
     dist = np.full(n, np.inf)
     pred = np.full(n, -1)
@@ -290,8 +304,8 @@ def _search(points: np.ndarray, region: _Region) -> list[int] | None:
     verdict = 0
     while True:
         code = _astar(
-            verdict, _LAZY_ROOM * n, points, heuristic, unit_before, unit_after, before, after,
-            cells, *region.outline, dist, pred, done, *heap.arrays,
+            verdict, _LAZY_ROOM * n, points, heuristic, unit_before, unit_after, cells,
+            *region.outline, dist, pred, done, *heap.arrays,
         )  # fmt: skip
         verdict = 0
         if code == _GROW:
@@ -370,7 +384,7 @@ class _Heap:
 
 @numba.njit(cache=True)
 def _astar(
-    verdict, lazy, points, heuristic, unit_before, unit_after, before, after, cells, seg, grid,
+    verdict, lazy, points, heuristic, unit_before, unit_after, cells, seg, wedge, succ, pinch, grid,
     dist, pred, done, key, point, origin, length, size, pending, pending_length,
 ):  # fmt: skip
     """Run A* (segments pushed untested while the heap holds fewer than `lazy` entries) until
@@ -398,8 +412,7 @@ def _astar(
                 # edge once the heap holds _LAZY_ROOM entries a point (it holds each untested).
                 if w == 1 or size[0] >= lazy:
                     one[0] = w
-                    seen = _visibility(v, one, points, before, after, unit_before, unit_after,
-                                       seg, grid)[0]  # fmt: skip
+                    seen = _visibility(v, one, points, seg, wedge, succ, pinch, grid)[0]
                     if seen < 0:
                         continue
                     if seen > 0:
@@ -419,7 +432,7 @@ def _astar(
             v = w  # verified when pushed
             continue
         one[0] = w
-        seen = _visibility(u, one, points, before, after, unit_before, unit_after, seg, grid)[0]
+        seen = _visibility(u, one, points, seg, wedge, succ, pinch, grid)[0]
         if seen < 0:
             continue
         if seen == 0:
@@ -602,20 +615,44 @@ def _split(dx, dy, unit_before, unit_after):
 
 
 def _outline_grid(free: BaseGeometry) -> tuple:
-    """The free region's outline edges (navopt.geometry.workspace's `Edges.segments`) and their
+    """The free region's outline edges, every ring turned so that the free region lies on its
+    left (navopt.geometry.workspace's `Edges.segments`); for the start of each, the point and
+    the ring's vertices before and after it (wx, wy, px, py, qx, qy); the edge that starts at
+    its end; whether it is a pinch, a point the outline passes more than once; and the edges'
     navopt.geometry.spatial grid, about one edge per cell (`EdgeGrid.arrays`)."""
-    edges = pack_edges(list(shapely.get_parts(free)))
-    return edges.segments, build_grid(edges, cell_size(edges, (0.0, 0.0))).arrays
+    polygons, xy, before, after = _ring_vertices(free)
+    edges = pack_edges(list(polygons))
+    return (
+        edges.segments,
+        np.column_stack([xy, xy[before], xy[after]]),
+        after,
+        _same_point_cycles(xy, np.zeros(len(xy))) != np.arange(len(xy)),
+        build_grid(edges, cell_size(edges, (0.0, 0.0))).arrays,
+    )
+
+
+def _same_point_cycles(xy: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """For each point, the index of the next one equal to it by increasing `angle`, cycling
+    (itself if none is)."""
+    order = np.lexsort((angle, xy[:, 1], xy[:, 0]))
+    ordered = xy[order]
+    first = np.r_[True, np.any(ordered[1:] != ordered[:-1], axis=1)]
+    last = np.r_[first[1:], True]
+    group_start = order[np.maximum.accumulate(np.where(first, np.arange(len(xy)), 0))]
+    cycle = np.empty(len(xy), dtype=np.int64)
+    cycle[order] = np.where(last, group_start, np.roll(order, -1))
+    return cycle
 
 
 @numba.njit(cache=True)
-def _visibility(u, near, points, before, after, unit_before, unit_after, seg, grid):
-    """For each segment from point u to a point of `near`, the verdict of the outline edges in
-    the grid cells it spans: -1 if it certainly crosses an edge properly (it leaves the free
-    region), 1 if it certainly lies in the free region, 0 if rounding leaves it open. It lies
-    there when it is an outline edge, or when every edge is certainly disjoint from it but for
-    the two ring edges at a corner end, and it leaves each corner end on the free side: then
-    all of it is in the one face of the outline's complement its ends open onto, the free one."""
+def _visibility(u, near, points, seg, wedge, succ, pinch, grid):
+    """For each segment from point u to a point of `near`, exactly (navopt.geometry.predicates):
+    -1 if it leaves the free region, 1 if it lies in it (on its outline counts), 0 where only
+    shapely can tell (it meets a pinch or a spike of the outline). The outline edges of the grid
+    cells it spans cut it where they meet it (`_meets`); it lies in the free region if it crosses
+    none of them and, at every point where it meets one, goes on into the free side: each piece
+    between two such points is free, and so is the first, since a corner end is itself an
+    outline vertex it meets (it must be found so), and a start or goal is free."""
     out = np.zeros(near.shape[0], dtype=np.int8)
     geo, dims, start, items = grid[0], grid[1], grid[2], grid[3]
     x0, y0, h = geo[0], geo[1], geo[2]
@@ -623,13 +660,10 @@ def _visibility(u, near, points, before, after, unit_before, unit_after, seg, gr
     for k in range(near.shape[0]):
         v = near[k]
         bx, by = points[v, 0], points[v, 1]
-        free = _leaves_free(u, bx - ax, by - ay, unit_before, unit_after) and _leaves_free(
-            v, ax - bx, ay - by, unit_before, unit_after
-        )
+        verdict, met_a, met_b = _FREE, u < 2, v < 2
         # Walk the grid columns the segment spans; in each, the rows its y range there spans.
         lox, hix = min(ax, bx), max(ax, bx)
         ilo, ihi = axis_range(lox, hix, x0, h, dims[0])
-        crossed = edge = False
         for i in range(ilo, ihi + 1):
             cx0 = max(x0 + i * h, lox)
             cx1 = min(x0 + (i + 1) * h, hix)
@@ -642,83 +676,100 @@ def _visibility(u, near, points, before, after, unit_before, unit_after, seg, gr
             for j in range(jlo, jhi + 1):
                 c = j * dims[0] + i
                 for s in range(start[c], start[c + 1]):
-                    e = items[s]
-                    cx, cy, dx, dy = seg[e, AX], seg[e, AY], seg[e, BX], seg[e, BY]
-                    if _proper(ax, ay, bx, by, cx, cy, dx, dy):
-                        crossed = True
+                    met, at_a, at_b = _meets(ax, ay, bx, by, items[s], seg, wedge, succ, pinch)
+                    verdict = max(verdict, met)
+                    met_a, met_b = met_a or at_a, met_b or at_b
+                    if verdict == _BLOCKED:
                         break
-                    if (cx == ax and cy == ay and dx == bx and dy == by) or (
-                        cx == bx and cy == by and dx == ax and dy == ay
-                    ):
-                        edge = True  # the outline's own edge: on the free region's boundary
-                    elif free:
-                        free = _apart(u, v, ax, ay, bx, by, cx, cy, dx, dy, before, after)
-                if crossed:
+                if verdict == _BLOCKED:
                     break
-            if crossed:
+            if verdict == _BLOCKED:
                 break
-        out[k] = -1 if crossed else (1 if free or edge else 0)
+        if verdict == _FREE and not (met_a and met_b):
+            verdict = _UNSURE_VERDICT  # a corner end not on the outline: rounding moved it
+        out[k] = 1 if verdict == _FREE else (-1 if verdict == _BLOCKED else 0)
     return out
 
 
-@numba.njit(cache=True, inline="always")
-def _leaves_free(w, dx, dy, unit_before, unit_after):
-    """Whether the direction (dx, dy) from point w certainly leaves it outside the obstacle: a
-    start or goal is a free end (the outline test decides); at a corner the direction lies, by
-    more than rounding, outside the wedge (below 180°) between its two ring edges."""
-    if w < 2:
-        return True
-    pb, pa = unit_before[w - 2], unit_after[w - 2]
-    turn = pb[0] * pa[1] - pb[1] * pa[0]
-    if abs(turn) <= 1e-6:  # too flat a corner to tell its wedge
-        return False
-    tol = _TANGENT_TOL * (abs(dx) + abs(dy))
-    side_before = (pb[0] * dy - pb[1] * dx) * np.sign(turn)
-    side_after = (dx * pa[1] - dy * pa[0]) * np.sign(turn)
-    return side_before < -tol or side_after < -tol
+# How a segment meets the outline, from best to worst (the worst of several is their max).
+_FREE, _UNSURE_VERDICT, _BLOCKED = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
-def _apart(u, v, ax, ay, bx, by, cx, cy, dx, dy, before, after):
-    """Whether outline edge c–d certainly meets segment a–b (from point u to point v) nowhere but
-    at an end: one of them lies strictly on one side of the other's line, or the edge is a ring
-    edge of the corner it starts or ends at (the wedge test covers those)."""
-    for w, wx, wy in ((u, ax, ay), (v, bx, by)):
-        if (cx == wx and cy == wy) or (dx == wx and dy == wy):
-            if w < 2:
-                return False
-            ox, oy = (dx, dy) if cx == wx and cy == wy else (cx, cy)
-            ring = before[w - 2], after[w - 2]
-            return (ox == ring[0][0] and oy == ring[0][1]) or (
-                ox == ring[1][0] and oy == ring[1][1]
-            )
-    c = _orient(ax, ay, bx, by, cx, cy)
-    if c != 0 and c == _orient(ax, ay, bx, by, dx, dy):
-        return True
-    a = _orient(cx, cy, dx, dy, ax, ay)
-    return a != 0 and a == _orient(cx, cy, dx, dy, bx, by)
+def _meets(ax, ay, bx, by, e, seg, wedge, succ, pinch):
+    """How segment a–b meets outline edge e, c–d (free on its left): _BLOCKED if it crosses it or
+    goes from where it meets it into the blocked side, _UNSURE_VERDICT if it meets it at a pinch
+    or a spike, else _FREE; and whether it meets the edge at a, and at b."""
+    cx, cy, dx, dy = seg[e, AX], seg[e, AY], seg[e, BX], seg[e, BY]
+    oc = orient(ax, ay, bx, by, cx, cy)
+    od = orient(ax, ay, bx, by, dx, dy)
+    if oc * od > 0:
+        return _FREE, False, False
+    if oc * od < 0:  # c and d on either side of the line through a and b
+        oa = orient(cx, cy, dx, dy, ax, ay)
+        ob = orient(cx, cy, dx, dy, bx, by)
+        if oa * ob > 0:
+            return _FREE, False, False
+        if oa * ob < 0:
+            return _BLOCKED, False, False  # a proper crossing
+        # a (or b) lies inside the edge: the segment must go on to its left
+        if oa == 0:
+            return (_FREE if ob > 0 else _BLOCKED), True, False
+        return (_FREE if oa > 0 else _BLOCKED), False, True
+    verdict, met_a, met_b = _FREE, False, False
+    if oc == 0 and _within(ax, ay, bx, by, cx, cy):
+        verdict, met_a, met_b = _at_vertex(ax, ay, bx, by, e, wedge, pinch)
+    if od == 0 and _within(ax, ay, bx, by, dx, dy):
+        met, at_a, at_b = _at_vertex(ax, ay, bx, by, succ[e], wedge, pinch)
+        verdict, met_a, met_b = max(verdict, met), met_a or at_a, met_b or at_b
+    if oc == 0 and od == 0:  # the edge lies along the segment's line: it may hold an end
+        met_a = met_a or _within(cx, cy, dx, dy, ax, ay)
+        met_b = met_b or _within(cx, cy, dx, dy, bx, by)
+    return verdict, met_a, met_b
 
 
 @numba.njit(cache=True, inline="always")
-def _orient(ax, ay, bx, by, cx, cy):
-    """The sign of (b − a) × (c − a) where rounding cannot flip it, else 0."""
-    left = (bx - ax) * (cy - ay)
-    right = (by - ay) * (cx - ax)
-    det = left - right
-    if abs(det) > _ORIENT_TOL * (abs(left) + abs(right)):
-        return 1 if det > 0 else -1
-    return 0
+def _at_vertex(ax, ay, bx, by, k, wedge, pinch):
+    """Segment a–b meets outline vertex k: towards each end it does not end at, it must go on
+    into the vertex's free wedge (`_into_free`). At a pinch the free side is several wedges,
+    some of one polygon's rings, some of another's: shapely decides."""
+    wx, wy = wedge[k, 0], wedge[k, 1]
+    at_a = wx == ax and wy == ay
+    at_b = wx == bx and wy == by
+    if pinch[k]:
+        return _UNSURE_VERDICT, at_a, at_b
+    w = wedge[k]
+    verdict = _FREE
+    if not at_a:
+        verdict = _into_free(w[0], w[1], w[2], w[3], w[4], w[5], ax, ay)
+    if not at_b:
+        verdict = max(verdict, _into_free(w[0], w[1], w[2], w[3], w[4], w[5], bx, by))
+    return verdict, at_a, at_b
 
 
 @numba.njit(cache=True, inline="always")
-def _proper(ax, ay, bx, by, cx, cy, dx, dy):
-    c = _orient(ax, ay, bx, by, cx, cy)
-    d = _orient(ax, ay, bx, by, dx, dy)
-    if c == 0 or d == 0 or c == d:
-        return False
-    a = _orient(cx, cy, dx, dy, ax, ay)
-    b = _orient(cx, cy, dx, dy, bx, by)
-    return a != 0 and b != 0 and a != b
+def _into_free(wx, wy, px, py, qx, qy, tx, ty):
+    """Whether the direction from outline vertex w towards t lies in the closed free wedge there,
+    the one from w–q counterclockwise to w–p (the free region lies left of p → w → q)."""
+    turn = orient(px, py, wx, wy, qx, qy)
+    s_q = orient(wx, wy, qx, qy, tx, ty)
+    s_p = orient(wx, wy, px, py, tx, ty)
+    if turn > 0:  # a wedge below 180°
+        return _FREE if s_q >= 0 and s_p <= 0 else _BLOCKED
+    if turn < 0:  # above 180°: all but the open wedge from w–p to w–q
+        return _BLOCKED if s_p > 0 and s_q < 0 else _FREE
+    if _within(px, py, qx, qy, wx, wy):  # straight on: the half-plane left of p → q
+        return _FREE if s_q >= 0 else _BLOCKED
+    return _UNSURE_VERDICT  # a spike: the ring turns back on itself
+
+
+@numba.njit(cache=True, inline="always")
+def _within(ax, ay, bx, by, cx, cy):
+    """Whether c, collinear with a and b, lies on the closed segment a–b (along its longer axis,
+    on which collinear points are ordered exactly)."""
+    if abs(bx - ax) >= abs(by - ay):
+        return min(ax, bx) <= cx <= max(ax, bx)
+    return min(ay, by) <= cy <= max(ay, by)
 
 
 def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bool) -> dict:
