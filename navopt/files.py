@@ -49,9 +49,15 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 def check_output(path: str | Path) -> None:
     """Raise OutputError unless `path` can be written: a regular file or a new one in a
-    writable directory (probed by creating a file there), a character device or a FIFO."""
+    writable directory (probed by creating a file there), a character device, or a FIFO that
+    has a reader. A device or FIFO is opened now and held open until it is written, so that a
+    FIFO with no reader is refused before the work, and its reader does not see the end of its
+    stream before the output comes."""
     target = Path(path)
     if _written_in_place(target):
+        key = os.path.realpath(target)
+        if key not in _HELD:
+            _HELD[key] = _open_writer(target)
         return
     if not target.parent.is_dir():
         raise OutputError(f"{target}: directory {target.parent} does not exist")
@@ -86,21 +92,33 @@ def _written_in_place(target: Path) -> bool:
     raise OutputError(f"{target}: is {kind}; refusing to replace it")
 
 
+# Devices and FIFOs opened by check_output, by real path: held until they are written.
+_HELD: dict[str, int] = {}
+
+
 @contextmanager
 def _open_for_writing(target: Path) -> Iterator[None]:
-    """Hold `target` open for writing while the caller writes it: a FIFO with no reader is
-    refused at once (opening it blocking would hang), and a reader that is there does not see
-    the end of its stream between this open and the caller's."""
-    try:
-        fd = os.open(target, os.O_WRONLY | os.O_NONBLOCK)
-    except OSError as exc:
-        if exc.errno == errno.ENXIO:
-            raise OutputError(f"{target}: a FIFO with no reader") from None
-        raise OutputError(f"{target}: cannot be written ({exc.strerror})") from None
+    """Hold `target` open for writing while the caller writes it (the descriptor check_output
+    opened, or a new one): a reader that is there does not see the end of its stream between
+    this open and the caller's."""
+    fd = _HELD.pop(os.path.realpath(target), None)
+    if fd is None:
+        fd = _open_writer(target)
     try:
         yield
     finally:
         os.close(fd)
+
+
+def _open_writer(target: Path) -> int:
+    """A descriptor writing to a device or FIFO; a FIFO with no reader is refused at once
+    (opening it blocking would hang)."""
+    try:
+        return os.open(target, os.O_WRONLY | os.O_NONBLOCK)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:
+            raise OutputError(f"{target}: a FIFO with no reader") from None
+        raise OutputError(f"{target}: cannot be written ({exc.strerror})") from None
 
 
 def _temporary(target: Path, shown: Path | None = None) -> Path:

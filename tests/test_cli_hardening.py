@@ -33,20 +33,6 @@ ENV1 = ROOT / "scenarios" / "env1.json"
 # -- study stores ----------------------------------------------------------------------------
 
 
-def test_a_foreign_sqlite_file_is_refused_untouched_and_alone(tmp_path):
-    foreign = tmp_path / "contacts.db"
-    with sqlite3.connect(foreign) as conn:
-        conn.execute("CREATE TABLE people (name TEXT)")
-        conn.execute("INSERT INTO people VALUES ('ada')")
-    conn.close()
-    before = foreign.read_bytes()
-    assert before[18] == 1  # a rollback-journal database, as most are
-    res = invoke("study", ENV1, "--algo", "ga", "--store", foreign, "--out", tmp_path / "rep")
-    one_error_line(res, str(foreign), "not a navopt study store")
-    assert foreign.read_bytes() == before  # not switched to WAL mode
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["contacts.db"]  # no -wal, -shm, .lock
-
-
 @pytest.mark.parametrize(
     ("content", "needle"), [(b"hello\n", "not an SQLite database"), (b"SQLite format 3\x00", "")]
 )

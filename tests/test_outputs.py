@@ -3,17 +3,23 @@ unwritable place is refused before the work, and a killed writer's temporary is 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import socket
+import sqlite3
 import stat
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+import typer.main
 from conftest import invoke, one_error_line
 
+from navopt.cli import app
 from navopt.files import OutputError, atomic_path, check_output, check_output_dir, write_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,13 +73,6 @@ def test_an_input_reached_through_a_hard_link_or_symlink_is_refused(env2_copy, t
 def test_two_outputs_of_one_command_may_not_be_one_file(env2_copy, tmp_path):
     out = tmp_path / "r.json"
     one_error_line(invoke("solve", env2_copy, "--out", out, "--plot", out), "--plot", "--out")
-
-
-def test_import_refuses_to_overwrite_its_map(tmp_path):
-    grid = tmp_path / "grid.map"
-    grid.write_bytes(GRID.read_bytes())
-    one_error_line(invoke("import", grid, *IMPORT, "--out", grid), f"MAP {grid}")
-    assert grid.read_bytes() == GRID.read_bytes()
 
 
 def test_plot_field_and_compare_refuse_to_overwrite_the_result(result_file, env2_copy):
@@ -142,6 +141,9 @@ def test_a_fifo_with_a_reader_receives_the_output(tmp_path):
     os.mkfifo(fifo)
     reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # a reader there before the writer
     try:
+        check_output(fifo)  # opens it before the work, and holds it open till the write:
+        with pytest.raises(BlockingIOError):
+            os.read(reader, 1000)  # no data yet, but no end of stream either
         write_text(fifo, '{"a": 1}\n')  # small enough for the pipe's buffer: no wait
         assert os.read(reader, 1000) == b'{"a": 1}\n'
     finally:
@@ -181,20 +183,131 @@ def test_an_output_under_a_regular_file_is_refused_before_the_work(tmp_path, env
     assert plain.read_text() == "keep"
 
 
+# -- every output option of every command, against every way it can be wrong ---------------------
+
+PARAMS = ["--params", "1,1,1,1,1,2,1"]
+# Each command with an output option: its arguments (default budgets, so that a check made after
+# the work would take minutes, not seconds), and for each output option the input it may not be.
+COMMANDS = {
+    "solve": (["solve", "env1"], {"--out": "env1", "--plot": "env1"}),
+    "plan": (["plan", "env1", "--planner", "ompl-rrtconnect"], {"--out": "env1", "--plot": "env1"}),
+    "import": (["import", "grid", *IMPORT], {"--out": "grid"}),
+    "pareto": (["pareto", "env1"], {"--out": "env1"}),
+    "field": (["field", "env1", *PARAMS], {"--plot": "env1"}),
+    "plot": (["plot", "result"], {"--out": "result"}),
+    "compare": (["compare", "result", *PARAMS], {"--out": "result"}),
+    "study": (["study", "env1", "--algo", "ga"], {"--store": "env1", "--out": "env1"}),
+    "anytime": (["anytime", "store"], {"--out": "store"}),
+    "bench": (["bench", "suite", "--algo", "ga"], {"--store": "suite", "--out": "suite"}),
+    "tune": (["tune", "env2"], {"--out": "env2"}),
+    "go": (
+        ["go", "tuned", "--scenario", "env2", "--start", "30,2", "--goal", "3,20"],
+        {"--out": "tuned", "--plot": "env2"},
+    ),
+}
+FOLDERS = {("pareto", "--out"), ("study", "--out"), ("anytime", "--out"), ("bench", "--out")}
+FIGURES = {("plot", "--out"), ("compare", "--out")}
+CASES = [
+    (command, option, case)
+    for command, (_, options) in COMMANDS.items()
+    for option in options
+    for case in ("an input", "a FIFO", "read-only", "a foreign SQLite file")
+    if case != "a foreign SQLite file" or option == "--store"
+]
+
+
+def test_the_table_holds_every_output_option_of_every_command():
+    commands = typer.main.get_command(app).commands
+    found = {
+        (name, flag)
+        for name, command in commands.items()
+        for param in command.params
+        for flag in param.opts
+        if flag in ("--out", "--plot", "--store")
+    }
+    assert found == {(name, option) for name, (_, opts) in COMMANDS.items() for option in opts}
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory, result_file) -> dict[str, Path]:
+    """One file of each kind the commands read: shipped ones copied, the others made."""
+    folder = tmp_path_factory.mktemp("inputs")
+    shipped = {
+        "env1": "scenarios/env1.json",
+        "env2": "scenarios/env2.json",
+        "grid": "tests/data/maps/grid.map",
+        "suite": "tests/data/bench/tiny-v1.json",
+    }
+    found = {key: folder / Path(source).name for key, source in shipped.items()}
+    for key, source in shipped.items():
+        shutil.copy(ROOT / source, found[key])
+    shutil.copytree(ROOT / "tests" / "data" / "bench" / "tiny", folder / "tiny")
+    found["result"] = folder / "result.json"
+    shutil.copy(result_file, found["result"])
+    found["store"], found["tuned"] = folder / "s.db", folder / "tuned.json"
+    res = invoke("study", found["env1"], "--algo", "random", "--runs", 1, "--max-evals", 20,
+                 "--store", found["store"], "--out", folder / "report")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    res = invoke("tune", found["env2"], "--queries", 2, "--heldout", 1, "--max-evals", 40,
+                 "--out", found["tuned"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    return found
+
+
+def _suffix(command: str, option: str) -> str:
+    if (command, option) in FOLDERS:
+        return ""
+    if option == "--plot" or (command, option) in FIGURES:
+        return ".png"
+    return ".db" if option == "--store" else ".json"
+
+
+def _digests(folder: Path) -> dict[str, str]:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.rglob("*")
+            if p.is_file()}  # fmt: skip
+
+
 @pytest.mark.skipif(not os.access("/proc", os.F_OK), reason="needs /proc")
-def test_a_directory_nobody_can_write_in_is_refused_before_the_work(env2_copy, tmp_path):
-    # /proc refuses new files even to root, as a read-only mount would
-    res = invoke("solve", env2_copy, "--out", "/proc/r.json")
-    one_error_line(res, "--out /proc/r.json", "cannot write in /proc")
-    res = invoke("study", env2_copy, "--algo", "ga", "--store", "/proc/s.db", "--out", tmp_path)
-    one_error_line(res, "--store /proc/s.db", "cannot write in /proc")
-    res = invoke(
-        "study", env2_copy, "--algo", "ga", "--store", tmp_path / "s.db", "--out", "/proc/rep"
-    )
-    one_error_line(res, "--out /proc/rep", "/proc")
-    assert not (tmp_path / "s.db").exists()
-    res = invoke("pareto", env2_copy, "--out", "/proc/front")
-    one_error_line(res, "--out /proc/front")
+@pytest.mark.parametrize(("command", "option", "case"), CASES)
+def test_a_bad_output_is_refused_before_the_work_and_nothing_is_touched(
+    tmp_path, monkeypatch, inputs, command, option, case
+):
+    """/proc stands for a read-only folder: it refuses new files even to root, as a read-only
+    mount does (the tests run as root, for whom a folder's mode bits are no bar)."""
+    monkeypatch.chdir(tmp_path)  # where study.db and bench.db would go by default
+    base, options = COMMANDS[command]
+    suffix = _suffix(command, option)
+    if case == "an input":
+        bad = inputs[options[option]]
+    elif case == "a FIFO":
+        bad = tmp_path / f"fifo{suffix}"
+        os.mkfifo(bad)
+    elif case == "read-only":
+        bad = Path("/proc") / f"navopt-out{suffix}"
+    else:
+        bad = tmp_path / "contacts.db"
+        with sqlite3.connect(bad) as conn:
+            conn.execute("CREATE TABLE people (name TEXT)")
+        conn.close()
+        assert bad.read_bytes()[18] == 1  # a rollback-journal database, as most are
+    others = [(o, tmp_path / f"other{_suffix(command, o)}") for o in options if o != option]
+    args = [str(inputs.get(a, a)) for a in base] + [option, str(bad)]
+    args += [str(a) for pair in others for a in pair]
+    before, listing = _digests(inputs["env1"].parent), sorted(os.listdir(tmp_path))
+    store_before = bad.read_bytes() if case == "a foreign SQLite file" else None
+    started = time.perf_counter()
+    res = invoke(*args)
+    seconds = time.perf_counter() - started
+    line = one_error_line(res, str(bad))
+    assert seconds < 10, (seconds, line)  # the work would take far longer
+    assert _digests(inputs["env1"].parent) == before  # no input touched
+    assert sorted(os.listdir(tmp_path)) == listing  # no other output, no -wal, -shm or .lock
+    if case == "a FIFO":
+        assert stat.S_ISFIFO(bad.stat().st_mode)
+    if case == "a foreign SQLite file":
+        assert bad.read_bytes() == store_before and "not a navopt study store" in line
+    if case == "read-only":
+        assert "cannot write in /proc" in line
 
 
 def test_writable_places_pass_the_checks_and_leave_nothing(tmp_path):
