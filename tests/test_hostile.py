@@ -1,7 +1,8 @@
 """Hostile and degenerate input through the real CLI: each file of tests/data/hostile, files made
-here (a FIFO, nesting 10^5 deep), and random mutations of good scenarios and maps (hypothesis)
-end in exit 0 or 2 with one line naming the file, never 1, never a traceback, within seconds;
-a refused import leaves --out uncreated. Also the grid reader's exactness and its edge count."""
+here (a FIFO, nesting 10^5 deep, a path or polygon over the vertex limit), and random mutations
+of good scenarios, ROS, MovingAI, SVG, GeoJSON and WKT maps (hypothesis) end in exit 0 or 2 with
+one line naming the file, never 1, never a traceback, within seconds; a refused import leaves
+--out uncreated. Also the grid reader's exactness and its edge count."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
+from navopt import limits
 from navopt.cli import app
 from navopt.evaluation.metrics import weighted_fitness
 from navopt.geometry.overlay import disjoint
@@ -55,15 +57,38 @@ CORPUS = {
     "unknown_cell.map": "line 6 column 3: unknown cell '\\x1b'",
     "width_1e14.map": "a grid of 100000000000000 × 2: 200,000,000,000,000 cells",
     "width_mismatch.map": "line 6: 3 cells, width is 4",
+    "billion_laughs.svg": "entity definitions are refused",
+    "nested_2000.svg": "elements nested 257 deep (<use> expanded), above the limit of 256",
+    "use_bomb.svg": "vertices after <use> expansion and curve flattening, above the limit",
+    "use_cycle.svg": "<use> cycle: <g id='b'> is expanded inside itself",
+    "viewbox_garbage.svg": "viewBox 'zero 0 twenty 20': must be four finite numbers",
+    "viewbox_nan.svg": "viewBox '0 0 NaN 20': must be four finite numbers",
+    "viewbox_negative.svg": "viewBox '0 0 -20 20': must be four finite numbers",
+    "viewbox_zero.svg": "viewBox '0 0 0 20': must be four finite numbers",
+    "bbox_negative.geojson": "bbox: must be [xmin, ymin, xmax, ymax] with xmin < xmax",
+    "bbox_zero.geojson": "bbox: must be [xmin, ymin, xmax, ymax] with xmin < xmax",
+    "big_integer.geojson": "an integer: 5,000 digits, over the limit of 20",
+    "coordinate_1e308.geojson": "(1e+308, 52) is not a longitude, latitude",
+    "coordinate_null.geojson": "features[0].geometry: invalid Polygon",
+    "deep.geojson": "nesting depth: 1,001 levels, over the limit of 64",
+    "empty_polygon.wkt": "the file: empty Polygon",
+    "garbage.wkt": "line 1: invalid WKT",
+    "huge_coordinate.wkt": "a coordinate of magnitude 1.05e+308 (workspace units), above the limit",
 }
+# Legal inputs of the corpus, each with the one obstacle it must import: SVG draws no shape of
+# negative size, so only the pillar is an obstacle (and the skipped shape is counted).
+PILLAR = shapely.box(8, -12, 12, -8)
+IMPORTED = {"negative_rect.svg": PILLAR, "negative_circle.svg": PILLAR}
+VECTOR = (".svg", ".geojson", ".wkt")
 
 
-def run(path: Path, out: Path):
+def run(path: Path, out: Path, *options: str):
     """`navopt validate` for a scenario, `navopt import` for a map; (result, seconds)."""
     if path.suffix == ".json":
         args = ["validate", str(path)]
     else:
         args = ["import", str(path), "--start", "0.5,-0.5", "--goal", "1.5,-1.5", "--out", str(out)]
+        args += options
     begin = time.perf_counter()
     result = runner.invoke(app, args)
     return result, time.perf_counter() - begin
@@ -80,8 +105,8 @@ def assert_refused(path: Path, out: Path, fragment: str = "") -> None:
 
 
 def test_the_corpus_is_all_listed():
-    inputs = {p.name for p in HOSTILE.iterdir() if p.suffix in (".json", ".yaml", ".map")}
-    assert inputs == set(CORPUS)
+    inputs = {p.name for p in HOSTILE.iterdir() if p.suffix in (".json", ".yaml", ".map", *VECTOR)}
+    assert inputs == set(CORPUS) | set(IMPORTED)
 
 
 @pytest.mark.parametrize("name", sorted(CORPUS))
@@ -89,6 +114,35 @@ def test_each_hostile_file_is_one_line_and_exit_2(tmp_path, name):
     for file in HOSTILE.iterdir():
         shutil.copy(file, tmp_path / file.name)
     assert_refused(tmp_path / name, tmp_path / "out.json", CORPUS[name])
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTED))
+def test_each_legal_hostile_file_imports_what_it_draws(tmp_path, name):
+    shutil.copy(HOSTILE / name, tmp_path / name)
+    out = tmp_path / "out.json"
+    result, seconds = run(tmp_path / name, out)
+    assert result.exit_code == 0, result.output
+    assert "Shapes skipped: 1 (1 negative size)." in result.stdout and seconds < SECONDS
+    (only,) = Scenario.load(out).obstacles
+    assert shapely.normalize(only).equals_exact(shapely.normalize(IMPORTED[name]), 0)
+
+
+@pytest.mark.parametrize("name", ["path.svg", "polygon.geojson"])
+def test_a_map_over_the_vertex_limit_is_refused_within_seconds(tmp_path, name):
+    """Made here: a path of one more command than the limit, and a polygon of one more vertex
+    (each file ~1 MB, too large for the corpus)."""
+    n = limits.MAP_VERTICES + 1
+    path = tmp_path / name
+    if name == "path.svg":
+        d = "M 1 1" + " L 2 1 L 2 2" * (n // 2) + " Z"
+        path.write_text(
+            f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 20 20"><path d="{d}"/></svg>'
+        )
+    else:
+        angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        ring = np.round(np.c_[15 + 5 * np.cos(angles), -15 + 5 * np.sin(angles)], 6).tolist()
+        path.write_text(json.dumps({"type": "Polygon", "coordinates": [[*ring, ring[0]]]}))
+    assert_refused(path, tmp_path / "out.json", f"above the limit of {limits.MAP_VERTICES}")
 
 
 def test_nesting_100000_deep(tmp_path):
