@@ -183,14 +183,13 @@ def _check_viewport(path: Path, root: Element) -> None:
                 f"{path}: viewBox {box!r}: must be four finite numbers "
                 "min-x, min-y, width, height with width and height > 0"
             )
-    if root.get("viewBox") is None:
-        for side in ("width", "height"):
-            value = root.get(side)
-            found = LENGTH.fullmatch(value) if value is not None else None
-            if value is not None and not (
-                found and math.isfinite(float(found[1])) and float(found[1]) > 0
-            ):
-                raise MapError(f"{path}: {side} {value!r}: must be a positive length")
+    for side in ("width", "height"):  # beside a viewBox too: 0 collapses it, -5 mirrors it
+        value = root.get(side)
+        found = LENGTH.fullmatch(value) if value is not None else None
+        if value is not None and not (
+            found and math.isfinite(float(found[1])) and float(found[1]) > 0
+        ):
+            raise MapError(f"{path}: {side} {limits.shown(value)}: must be a positive length")
 
 
 def _named(element: Element) -> str:
@@ -237,6 +236,13 @@ def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter) -> tuple[lis
     if strokes are walls, strokes buffered by half their width. Also the number of walls;
     shapes that draw nothing are counted in `skipped`."""
     viewport = Matrix(svg.viewbox_transform)
+    terms = (viewport.a, viewport.b, viewport.c, viewport.d, viewport.e, viewport.f)
+    if viewport.determinant == 0 or not all(abs(t) <= limits.MAP_COORDINATE for t in terms):
+        raise ValueError(  # a page of width="1e-320" or "1e308" beside its viewBox
+            f"the page's width and height scale its viewBox by {viewport.a:g} × {viewport.d:g},"
+            f" offset ({viewport.e:g}, {viewport.f:g}): must be a non-zero scale and offset within "
+            f"±{limits.MAP_COORDINATE:g}"
+        )
     to_user, px = ~viewport, math.sqrt(abs(viewport.determinant))
     shapes, walls = [], 0
     for element in svg.elements():
