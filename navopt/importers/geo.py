@@ -183,7 +183,7 @@ def _placed(path: Path, located, bbox, resolution: float | None, source) -> MapS
             raise MapError(f"{path}: {where}: a coordinate is not a finite number")
     _check_vertices(path, sum(int(shapely.get_num_coordinates(g)) for _, g in located))
     notes = ()
-    if source is not None:
+    if source is not None and (located or bbox is not None):  # nothing to project: no shapes
         located, bbox, notes = _projected(path, located, bbox, source)
     scale = 1.0 if resolution is None else resolution
     shapes = [affinity.scale(g, scale, scale, origin=(0, 0)) for _, g in located]
