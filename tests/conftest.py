@@ -11,12 +11,15 @@ import hashlib
 import math
 import os
 import tempfile
+import time
 import warnings
 from pathlib import Path
 
 import numba
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
 from scipy.integrate import IntegrationWarning, quad
 
 REPO = Path(__file__).resolve().parents[1]
@@ -190,3 +193,78 @@ def one_error_line(res, *needles: str) -> str:
     for needle in needles:
         assert needle in lines[0], (needle, lines[0])
     return lines[0]
+
+
+# -- hostile input through the CLI (tests/test_hostile.py, tests/test_hostile_vector.py) -------
+
+HOSTILE = REPO / "tests" / "data" / "hostile"
+HOSTILE_SECONDS = 10  # the bound on any one refusal or mutated file
+
+
+def run_input(path: Path, out: Path, *options: str):
+    """`navopt validate` for a scenario, `navopt import` for a map; (result, seconds)."""
+    if path.suffix == ".json":
+        args = ["validate", str(path)]
+    else:
+        args = ["import", str(path), "--start", "0.5,-0.5", "--goal", "1.5,-1.5", "--out", str(out)]
+        args += options
+    begin = time.perf_counter()
+    result = _runner.invoke(app, args)
+    return result, time.perf_counter() - begin
+
+
+def assert_refused(path: Path, out: Path, fragment: str = "") -> None:
+    result, seconds = run_input(path, out)
+    lines = result.stderr.strip().splitlines()
+    assert result.exit_code == 2, result.output
+    assert len(lines) == 1 and lines[0].startswith(f"error: {path}"), result.stderr
+    assert fragment in lines[0], lines[0]
+    assert "Traceback" not in result.output and not out.exists()
+    assert seconds < HOSTILE_SECONDS
+
+
+def assert_clean(result, seconds, path: Path, out: Path) -> None:
+    """Exit 0 with a scenario written, or exit 2 with one line naming the file and no --out."""
+    assert result.exit_code in (0, 2), result.output
+    assert "Traceback" not in result.output and "internal error" not in result.output
+    assert seconds < HOSTILE_SECONDS
+    if result.exit_code == 2:
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(path) in lines[0], result.stderr
+        assert not out.exists()
+    elif path.suffix != ".json":
+        Scenario.load(out)  # an import that succeeds writes a scenario navopt can run
+
+
+NASTY = st.sampled_from(
+    [0, -1, 1e308, -1e308, 1e-320, 10**19, "x", "\x1b[2J\n", None, True, [], {}, [[[]]], 2.5]
+)
+
+
+def mutated(draw, value, depth=0, nasty=NASTY, deepest=4):
+    """`value` with one random part, at most `deepest` levels down, replaced, deleted or left."""
+
+    def deeper(part):
+        return mutated(draw, part, depth + 1, nasty, deepest)
+
+    if isinstance(value, dict) and value and depth < deepest:
+        key = draw(st.sampled_from(sorted(value)))
+        action = draw(st.sampled_from(["replace", "delete", "descend"]))
+        if action == "delete":
+            return {k: v for k, v in value.items() if k != key}
+        return {**value, key: draw(nasty) if action == "replace" else deeper(value[key])}
+    if isinstance(value, list) and value and depth < deepest:
+        i = draw(st.integers(0, len(value) - 1))
+        new = draw(nasty) if draw(st.booleans()) else deeper(value[i])
+        return [*value[:i], new, *value[i + 1 :]]
+    return draw(nasty)
+
+
+def truncated(draw, text: str, odds: int = 2) -> str:
+    """`text`, or (one time in `odds`) a random beginning of it: a file cut short."""
+    return text[: draw(st.integers(0, len(text)))] if draw(st.integers(1, odds)) == odds else text
+
+
+FAST = settings(  # each property test well under 30 s on a loaded 2-core machine
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)

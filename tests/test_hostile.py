@@ -1,8 +1,8 @@
-"""Hostile and degenerate input through the real CLI: each file of tests/data/hostile, files made
-here (a FIFO, nesting 10^5 deep, a path or polygon over the vertex limit), and random mutations
-of good scenarios, ROS, MovingAI, SVG, GeoJSON and WKT maps (hypothesis) end in exit 0 or 2 with
-one line naming the file, never 1, never a traceback, within seconds; a refused import leaves
---out uncreated. Also the grid reader's exactness and its edge count."""
+"""Hostile and degenerate input through the real CLI: each scenario, ROS and MovingAI file of
+tests/data/hostile, files made here (a FIFO, nesting 10^5 deep), and random mutations of good
+scenarios and maps (hypothesis) end in exit 0 or 2 with one line naming the file, never 1, never
+a traceback, within seconds; a refused import leaves --out uncreated. Also the grid reader's
+exactness and its edge count. SVG, GeoJSON and WKT: tests/test_hostile_vector.py."""
 
 from __future__ import annotations
 
@@ -16,12 +16,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from conftest import (
+    FAST,
+    HOSTILE,
+    assert_clean,
+    assert_refused,
+    mutated,
+    run_input,
+    truncated,
+)
+from hypothesis import given, settings
 from hypothesis import strategies as st
-from typer.testing import CliRunner
 
-from navopt import limits
-from navopt.cli import app
 from navopt.evaluation.metrics import weighted_fitness
 from navopt.geometry.overlay import disjoint
 from navopt.importers import MapError, base, import_map
@@ -30,11 +36,8 @@ from navopt.models.base import D_MIN_FLOOR, paper_terms
 from navopt.scenario import Scenario, ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
-HOSTILE = Path(__file__).resolve().parent / "data" / "hostile"
 MAPS = Path(__file__).resolve().parent / "data" / "maps"
 GOOD = json.loads((ROOT / "scenarios" / "env1.json").read_text())
-runner = CliRunner()
-SECONDS = 10  # the bound on any one refusal or mutated file
 
 # Each input of the corpus and what its one line must say (images are the maps' helpers).
 CORPUS = {
@@ -57,56 +60,12 @@ CORPUS = {
     "unknown_cell.map": "line 6 column 3: unknown cell '\\x1b'",
     "width_1e14.map": "a grid of 100000000000000 × 2: 200,000,000,000,000 cells",
     "width_mismatch.map": "line 6: 3 cells, width is 4",
-    "billion_laughs.svg": "entity definitions are refused",
-    "nested_2000.svg": "elements nested 257 deep (<use> expanded), above the limit of 256",
-    "use_bomb.svg": "vertices after <use> expansion and curve flattening, above the limit",
-    "use_cycle.svg": "<use> cycle: <g id='b'> is expanded inside itself",
-    "viewbox_garbage.svg": "viewBox 'zero 0 twenty 20': must be four finite numbers",
-    "viewbox_nan.svg": "viewBox '0 0 NaN 20': must be four finite numbers",
-    "viewbox_negative.svg": "viewBox '0 0 -20 20': must be four finite numbers",
-    "viewbox_zero.svg": "viewBox '0 0 0 20': must be four finite numbers",
-    "bbox_negative.geojson": "bbox: must be [xmin, ymin, xmax, ymax] with xmin < xmax",
-    "bbox_zero.geojson": "bbox: must be [xmin, ymin, xmax, ymax] with xmin < xmax",
-    "big_integer.geojson": "an integer: 5,000 digits, over the limit of 20",
-    "coordinate_1e308.geojson": "(1e+308, 52) is not a longitude, latitude",
-    "coordinate_null.geojson": "features[0].geometry: invalid Polygon",
-    "deep.geojson": "nesting depth: 1,001 levels, over the limit of 64",
-    "empty_polygon.wkt": "the file: empty Polygon",
-    "garbage.wkt": "line 1: invalid WKT",
-    "huge_coordinate.wkt": "a coordinate of magnitude 1.05e+308 (workspace units), above the limit",
 }
-# Legal inputs of the corpus, each with the one obstacle it must import: SVG draws no shape of
-# negative size, so only the pillar is an obstacle (and the skipped shape is counted).
-PILLAR = shapely.box(8, -12, 12, -8)
-IMPORTED = {"negative_rect.svg": PILLAR, "negative_circle.svg": PILLAR}
-VECTOR = (".svg", ".geojson", ".wkt")
-
-
-def run(path: Path, out: Path, *options: str):
-    """`navopt validate` for a scenario, `navopt import` for a map; (result, seconds)."""
-    if path.suffix == ".json":
-        args = ["validate", str(path)]
-    else:
-        args = ["import", str(path), "--start", "0.5,-0.5", "--goal", "1.5,-1.5", "--out", str(out)]
-        args += options
-    begin = time.perf_counter()
-    result = runner.invoke(app, args)
-    return result, time.perf_counter() - begin
-
-
-def assert_refused(path: Path, out: Path, fragment: str = "") -> None:
-    result, seconds = run(path, out)
-    lines = result.stderr.strip().splitlines()
-    assert result.exit_code == 2, result.output
-    assert len(lines) == 1 and lines[0].startswith(f"error: {path}"), result.stderr
-    assert fragment in lines[0], lines[0]
-    assert "Traceback" not in result.output and not out.exists()
-    assert seconds < SECONDS
 
 
 def test_the_corpus_is_all_listed():
-    inputs = {p.name for p in HOSTILE.iterdir() if p.suffix in (".json", ".yaml", ".map", *VECTOR)}
-    assert inputs == set(CORPUS) | set(IMPORTED)
+    inputs = {p.name for p in HOSTILE.iterdir() if p.suffix in (".json", ".yaml", ".map")}
+    assert inputs == set(CORPUS)
 
 
 @pytest.mark.parametrize("name", sorted(CORPUS))
@@ -114,35 +73,6 @@ def test_each_hostile_file_is_one_line_and_exit_2(tmp_path, name):
     for file in HOSTILE.iterdir():
         shutil.copy(file, tmp_path / file.name)
     assert_refused(tmp_path / name, tmp_path / "out.json", CORPUS[name])
-
-
-@pytest.mark.parametrize("name", sorted(IMPORTED))
-def test_each_legal_hostile_file_imports_what_it_draws(tmp_path, name):
-    shutil.copy(HOSTILE / name, tmp_path / name)
-    out = tmp_path / "out.json"
-    result, seconds = run(tmp_path / name, out)
-    assert result.exit_code == 0, result.output
-    assert "Shapes skipped: 1 (1 negative size)." in result.stdout and seconds < SECONDS
-    (only,) = Scenario.load(out).obstacles
-    assert shapely.normalize(only).equals_exact(shapely.normalize(IMPORTED[name]), 0)
-
-
-@pytest.mark.parametrize("name", ["path.svg", "polygon.geojson"])
-def test_a_map_over_the_vertex_limit_is_refused_within_seconds(tmp_path, name):
-    """Made here: a path of one more command than the limit, and a polygon of one more vertex
-    (each file ~1 MB, too large for the corpus)."""
-    n = limits.MAP_VERTICES + 1
-    path = tmp_path / name
-    if name == "path.svg":
-        d = "M 1 1" + " L 2 1 L 2 2" * (n // 2) + " Z"
-        path.write_text(
-            f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 20 20"><path d="{d}"/></svg>'
-        )
-    else:
-        angles = np.linspace(0, 2 * np.pi, n, endpoint=False)
-        ring = np.round(np.c_[15 + 5 * np.cos(angles), -15 + 5 * np.sin(angles)], 6).tolist()
-        path.write_text(json.dumps({"type": "Polygon", "coordinates": [[*ring, ring[0]]]}))
-    assert_refused(path, tmp_path / "out.json", f"above the limit of {limits.MAP_VERTICES}")
 
 
 def test_nesting_100000_deep(tmp_path):
@@ -282,34 +212,11 @@ def test_a_resolution_that_collapses_or_overflows_the_map_is_refused(resolution,
 
 # -- random and mutated files through the CLI ------------------------------------------------------
 
-NASTY = st.sampled_from(
-    [0, -1, 1e308, -1e308, 1e-320, 10**19, "x", "\x1b[2J\n", None, True, [], {}, [[[]]], 2.5]
-)
-
-
-def _mutated(draw, value, depth=0):
-    """`value` with one random part replaced, deleted or left."""
-    if isinstance(value, dict) and value and depth < 4:
-        key = draw(st.sampled_from(sorted(value)))
-        action = draw(st.sampled_from(["replace", "delete", "descend"]))
-        if action == "delete":
-            return {k: v for k, v in value.items() if k != key}
-        new = draw(NASTY) if action == "replace" else _mutated(draw, value[key], depth + 1)
-        return {**value, key: new}
-    if isinstance(value, list) and value and depth < 4:
-        i = draw(st.integers(0, len(value) - 1))
-        new = draw(NASTY) if draw(st.booleans()) else _mutated(draw, value[i], depth + 1)
-        return [*value[:i], new, *value[i + 1 :]]
-    return draw(NASTY)
-
 
 @st.composite
 def scenario_texts(draw) -> str:
-    data = _mutated(draw, {**GOOD, "weights": {"length": 1.0}, "param_bounds": {"d2": [1, 20]}})
-    text = json.dumps(data)
-    if draw(st.booleans()):
-        text = text[: draw(st.integers(0, len(text)))]
-    return text
+    data = mutated(draw, {**GOOD, "weights": {"length": 1.0}, "param_bounds": {"d2": [1, 20]}})
+    return truncated(draw, json.dumps(data))
 
 
 ROS_KEYS = {
@@ -326,9 +233,8 @@ ROS_KEYS = {
 @st.composite
 def map_files(draw) -> tuple[str, bytes]:
     if draw(st.booleans()):
-        data = _mutated(draw, ROS_KEYS)
-        text = json.dumps(data).encode()  # JSON is YAML
-        return "m.yaml", text[: draw(st.integers(0, len(text)))] if draw(st.booleans()) else text
+        data = mutated(draw, ROS_KEYS)
+        return "m.yaml", truncated(draw, json.dumps(data)).encode()  # JSON is YAML
     rows, cols = draw(st.integers(1, 6)), draw(st.integers(1, 6))
     cells = draw(st.lists(st.sampled_from(".@TSx\t"), min_size=rows * cols, max_size=rows * cols))
     header = [
@@ -338,23 +244,7 @@ def map_files(draw) -> tuple[str, bytes]:
         "map",
     ]
     body = ["".join(cells[r * cols : (r + 1) * cols]) for r in range(rows)]
-    text = "\n".join(header + body).encode()
-    return "m.map", text[: draw(st.integers(0, len(text)))] if draw(st.booleans()) else text
-
-
-def assert_clean(result, seconds, path: Path, out: Path) -> None:
-    assert result.exit_code in (0, 2), result.output
-    assert "Traceback" not in result.output and "internal error" not in result.output
-    assert seconds < SECONDS
-    if result.exit_code == 2:
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and str(path) in lines[0], result.stderr
-        assert not out.exists()
-
-
-FAST = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+    return "m.map", truncated(draw, "\n".join(header + body)).encode()
 
 
 @FAST
@@ -362,7 +252,7 @@ FAST = settings(
 def test_mutated_scenarios_validate_or_exit_2(tmp_path, text):
     path = tmp_path / "s.json"
     path.write_text(text)
-    assert_clean(*run(path, tmp_path / "unused.json"), path, tmp_path / "unused.json")
+    assert_clean(*run_input(path, tmp_path / "unused.json"), path, tmp_path / "unused.json")
 
 
 @FAST
@@ -373,7 +263,7 @@ def test_mutated_maps_import_or_exit_2(tmp_path, case):
     path, out = tmp_path / name, tmp_path / "out.json"
     out.unlink(missing_ok=True)
     path.write_bytes(content)
-    assert_clean(*run(path, out), path, out)
+    assert_clean(*run_input(path, out), path, out)
 
 
 @pytest.mark.parametrize("spread", [3.0, 0.5])  # disjoint squares; overlapping ones
