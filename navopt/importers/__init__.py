@@ -29,6 +29,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import shapely
 
 from navopt import limits, models
@@ -161,11 +162,11 @@ def _check_file(path: Path) -> None:
 
 
 def _check_coordinates(path: Path, shapes: MapShapes) -> None:
-    """Refuses coordinates beyond limits.MAP_COORDINATE: GEOS's noding hangs or fails on them."""
-    corners = [*shapes.bounds]
+    """Refuses coordinates beyond limits.MAP_COORDINATE: GEOS's noding hangs or fails on them.
+    Every vertex counts: a polygon's bounds are its shell's, and a hole may lie beyond them."""
+    worst = max(abs(v) for v in shapes.bounds)
     if shapes.shapes:
-        corners += [float(v) for v in shapely.total_bounds(shapes.shapes)]
-    worst = max(abs(v) for v in corners)
+        worst = max(worst, float(np.abs(shapely.get_coordinates(shapes.shapes)).max(initial=0)))
     if not worst <= limits.MAP_COORDINATE:
         raise MapError(
             f"{path}: a coordinate of magnitude {worst:g} (workspace units), "
