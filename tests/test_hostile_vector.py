@@ -55,6 +55,7 @@ CORPUS = {
     "empty_polygon.wkt": "the file: empty Polygon",
     "garbage.wkt": "line 1: invalid WKT",
     "huge_coordinate.wkt": "a coordinate of magnitude 1.05e+308 (workspace units), above the limit",
+    "hole_1e308.wkt": "a coordinate of magnitude 1e+308 (workspace units), above",  # was exit 1
 }
 # Legal inputs of the corpus, each with the one obstacle it must import: SVG draws no shape of
 # negative size, so only the pillar is an obstacle (and the skipped shape is counted).
@@ -200,7 +201,7 @@ GEO_BASES = [
                    "geometry": {"type": "Polygon", "coordinates": HOLED}}]},
 ]  # fmt: skip
 OPTIONS = st.tuples(
-    st.sampled_from([[], ["--bounds", "0,-20,20,0"]]),
+    st.sampled_from([[], ["--bounds", "0,-20,20,0"], ["--margin", "6"]]),
     st.sampled_from([[], ["--crs", "planar"], ["--crs", "lonlat"]]),
 ).map(lambda pair: pair[0] + pair[1])
 
@@ -219,13 +220,15 @@ def geojson_documents(draw) -> tuple[str, list[str]]:
     return truncated(draw, text, odds=4), draw(OPTIONS)
 
 
-WKT_GOOD = (
-    "MULTIPOLYGON (((5 -5, 10 -5, 10 -10, 5 -10, 5 -5), (6 -6, 6 -7, 7 -7, 6 -6)), "
-    "((12 -12, 18 -12, 15 -18, 12 -12)))"
-)
-WKT_TOKEN = re.compile(r"-?\d+|[A-Z]+|[(),]")
+# The rings of a good MULTIPOLYGON, each without its closing vertex (written when formatted, so
+# that a changed first vertex leaves the ring closed and reaches the checks past the parser).
+WKT_RINGS = [
+    [[[5, -5], [10, -5], [10, -10], [5, -10]], [[6, -6], [6, -7], [7, -7]]],
+    [[[12, -12], [18, -12], [15, -18]]],
+]
+WKT_TOKEN = re.compile(r"[(),]|[^\s(),]+")
 WKT_NUMBERS = st.sampled_from(
-    ["NaN", "inf", "-inf", "1e308", "-1e308", "1e999", "0", "2.5", "9" * 400]
+    ["NaN", "inf", "-inf", "1e308", "-1e308", "1e999", "0", "2.5", "-1e-320", "9" * 400]
 )
 WKT_STRUCTURE = st.sampled_from(
     ["", "x", "((", ")", ",", "EMPTY", "POLYGON", "POINT", "LINESTRING", "GEOMETRYCOLLECTION",
@@ -233,17 +236,26 @@ WKT_STRUCTURE = st.sampled_from(
 )  # fmt: skip
 
 
+def _wkt(polygons) -> str:
+    def ring(vertices):
+        return "(" + ", ".join(f"{x} {y}" for x, y in [*vertices, vertices[0]]) + ")"
+
+    return "MULTIPOLYGON (" + ", ".join(f"({', '.join(map(ring, p))})" for p in polygons) + ")"
+
+
 @st.composite
 def wkt_documents(draw) -> tuple[str, list[str]]:
-    """The good WKT with 0-4 tokens replaced (numbers mostly by numbers: NaN, inf, 1e308, a
-    400-digit one; the others by keywords, brackets, nothing), maybe cut short; and options."""
-    tokens = WKT_TOKEN.findall(WKT_GOOD)
-    numbers = [i for i, token in enumerate(tokens) if token[-1].isdigit()]
-    for _ in range(draw(st.integers(0, 4))):
-        if draw(st.integers(0, 3)) < 3:
-            tokens[draw(st.sampled_from(numbers))] = draw(WKT_NUMBERS)
-        else:
-            tokens[draw(st.integers(0, len(tokens) - 1))] = draw(WKT_STRUCTURE)
+    """The good WKT with 0-3 coordinates replaced (NaN, inf, 1e308, a 400-digit number, ...),
+    then 0-2 tokens replaced by keywords, brackets or nothing, maybe cut short; and options."""
+    polygons = json.loads(json.dumps(WKT_RINGS))  # a deep copy
+    for _ in range(draw(st.sampled_from([0, 0, 1, 2, 3]))):
+        rings = polygons[draw(st.integers(0, len(polygons) - 1))]
+        vertices = rings[draw(st.integers(0, len(rings) - 1))]
+        vertex = vertices[draw(st.integers(0, len(vertices) - 1))]
+        vertex[draw(st.integers(0, 1))] = draw(WKT_NUMBERS)
+    tokens = WKT_TOKEN.findall(_wkt(polygons))
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 2]))):
+        tokens[draw(st.integers(0, len(tokens) - 1))] = draw(WKT_STRUCTURE)
     return truncated(draw, " ".join(tokens), odds=4), draw(OPTIONS)
 
 
