@@ -186,20 +186,30 @@ def test_an_output_under_a_regular_file_is_refused_before_the_work(tmp_path, env
 # -- every output option of every command, against every way it can be wrong ---------------------
 
 PARAMS = ["--params", "1,1,1,1,1,2,1"]
-# Each command with an output option: its arguments (default budgets, so that a check made after
-# the work would take minutes, not seconds), and for each output option the input it may not be.
+# Budgets that make an optimisation run for minutes (each was measured past 30 s).
+LONG = ["--max-evals", "1000000", "--stall", "10000", "--max-generations", "10000"]
+# Each command with an output option: its arguments, and for each output option the input it may
+# not be. A check made after the work would take minutes where these allow 10 s; import, field,
+# plot, compare, go and anytime work for a second or two: for them the test is that nothing else
+# was written (before the fix, solve --plot FIFO wrote --out first).
 COMMANDS = {
-    "solve": (["solve", "env1"], {"--out": "env1", "--plot": "env1"}),
-    "plan": (["plan", "env1", "--planner", "ompl-rrtconnect"], {"--out": "env1", "--plot": "env1"}),
+    "solve": (["solve", "env1", *LONG], {"--out": "env1", "--plot": "env1"}),
+    "plan": (
+        ["plan", "env1", "--planner", "ompl-prmstar", "--budget", "60s"],
+        {"--out": "env1", "--plot": "env1"},
+    ),
     "import": (["import", "grid", *IMPORT], {"--out": "grid"}),
-    "pareto": (["pareto", "env1"], {"--out": "env1"}),
+    "pareto": (["pareto", "env1", *LONG], {"--out": "env1"}),
     "field": (["field", "env1", *PARAMS], {"--plot": "env1"}),
     "plot": (["plot", "result"], {"--out": "result"}),
     "compare": (["compare", "result", *PARAMS], {"--out": "result"}),
-    "study": (["study", "env1", "--algo", "ga"], {"--store": "env1", "--out": "env1"}),
+    "study": (["study", "env1", "--algo", "ga", *LONG], {"--store": "env1", "--out": "env1"}),
     "anytime": (["anytime", "store"], {"--out": "store"}),
-    "bench": (["bench", "suite", "--algo", "ga"], {"--store": "suite", "--out": "suite"}),
-    "tune": (["tune", "env2"], {"--out": "env2"}),
+    "bench": (
+        ["bench", "suite", "--algo", "ga", "--budget", "1000000"],
+        {"--store": "suite", "--out": "suite"},
+    ),
+    "tune": (["tune", "env2", *LONG], {"--out": "env2"}),
     "go": (
         ["go", "tuned", "--scenario", "env2", "--start", "30,2", "--goal", "3,20"],
         {"--out": "tuned", "--plot": "env2"},
@@ -299,7 +309,7 @@ def test_a_bad_output_is_refused_before_the_work_and_nothing_is_touched(
     res = invoke(*args)
     seconds = time.perf_counter() - started
     line = one_error_line(res, str(bad))
-    assert seconds < 10, (seconds, line)  # the work would take far longer
+    assert seconds < 10, (seconds, line)
     assert _digests(inputs["env1"].parent) == before  # no input touched
     assert sorted(os.listdir(tmp_path)) == listing  # no other output, no -wal, -shm or .lock
     if case == "a FIFO":
