@@ -116,6 +116,24 @@ def test_an_empty_lon_lat_map_has_no_shapes_rather_than_an_internal_error(tmp_pa
     assert result.exit_code == 2 and "no shapes: the map has no obstacle" in result.stderr
 
 
+@pytest.mark.parametrize(
+    ("name", "text", "options"),
+    [
+        ("m.svg", (HOSTILE / "negative_rect.svg").read_text(), []),
+        ("m.wkt", "POLYGON ((5 -5, 10 -5, 10 -10, 5 -5))", ["--crs", "planar"]),
+        ("m.geojson", '{"type": "Polygon", "coordinates": [[[5, -5], [9, -5], [9, -9], [5, -5]]]}',
+         ["--crs", "planar"]),
+    ],
+)  # fmt: skip
+def test_a_resolution_that_collapses_a_vector_map_is_refused(tmp_path, name, text, options):
+    """--resolution 1e-300 was a GEOS error (exit 1) when the shapes were snapped to a grid."""
+    path, out = tmp_path / name, tmp_path / "out.json"
+    path.write_text(text)
+    result, seconds = run_input(path, out, "--resolution", "1e-300", *options)
+    assert_clean(result, seconds, path, out)
+    assert "is too small, a side of" in result.stderr and "--resolution" in result.stderr
+
+
 # -- mutated documents ---------------------------------------------------------------------------
 
 SVG_PARTS = [

@@ -196,6 +196,13 @@ def _extent(path: Path, drawn, bounds, margin) -> tuple[float, float, float, flo
             f"{path}: the map's extent {_rounded(extent)} has no area; "
             "give it with --bounds X0,Y0,X1,Y1 or --margin D"
         )
+    side, magnitude = min(extent[2] - extent[0], extent[3] - extent[1]), max(map(abs, extent))
+    if not side >= max(limits.SMALLEST, limits.RESOLVABLE * magnitude):  # as a scenario's bounds
+        raise MapError(  # refused before GEOS snaps the shapes to a grid finer than round-off
+            f"{path}: the map's extent {_rounded(extent)} is too small, a side of {side:.3g} at "
+            f"coordinates of {magnitude:.3g}: each side must be at least {limits.SMALLEST:g} and "
+            f"{limits.RESOLVABLE:g} of them (scale it with --resolution, or give --bounds)"
+        )
     return extent
 
 
