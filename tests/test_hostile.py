@@ -1,7 +1,8 @@
-"""Hostile and degenerate input through the real CLI: each file of tests/data/hostile, files made
-here (a FIFO, nesting 10^5 deep), and random mutations of good scenarios and maps (hypothesis)
-end in exit 0 or 2 with one line naming the file, never 1, never a traceback, within seconds;
-a refused import leaves --out uncreated. Also the grid reader's exactness and its edge count."""
+"""Hostile and degenerate input through the real CLI: each scenario, ROS and MovingAI file of
+tests/data/hostile, files made here (a FIFO, nesting 10^5 deep), and random mutations of good
+scenarios and maps (hypothesis) end in exit 0 or 2 with one line naming the file, never 1, never
+a traceback, within seconds; a refused import leaves --out uncreated. Also the grid reader's
+exactness and its edge count. SVG, GeoJSON and WKT: tests/test_hostile_vector.py."""
 
 from __future__ import annotations
 
@@ -15,11 +16,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from conftest import (
+    FAST,
+    HOSTILE,
+    assert_clean,
+    assert_refused,
+    mutated,
+    run_input,
+    truncated,
+)
+from hypothesis import given, settings
 from hypothesis import strategies as st
-from typer.testing import CliRunner
 
-from navopt.cli import app
 from navopt.evaluation.metrics import weighted_fitness
 from navopt.geometry.overlay import disjoint
 from navopt.importers import MapError, base, import_map
@@ -28,11 +36,8 @@ from navopt.models.base import D_MIN_FLOOR, paper_terms
 from navopt.scenario import Scenario, ScenarioError
 
 ROOT = Path(__file__).resolve().parents[1]
-HOSTILE = Path(__file__).resolve().parent / "data" / "hostile"
 MAPS = Path(__file__).resolve().parent / "data" / "maps"
 GOOD = json.loads((ROOT / "scenarios" / "env1.json").read_text())
-runner = CliRunner()
-SECONDS = 10  # the bound on any one refusal or mutated file
 
 # Each input of the corpus and what its one line must say (images are the maps' helpers).
 CORPUS = {
@@ -56,27 +61,6 @@ CORPUS = {
     "width_1e14.map": "a grid of 100000000000000 × 2: 200,000,000,000,000 cells",
     "width_mismatch.map": "line 6: 3 cells, width is 4",
 }
-
-
-def run(path: Path, out: Path):
-    """`navopt validate` for a scenario, `navopt import` for a map; (result, seconds)."""
-    if path.suffix == ".json":
-        args = ["validate", str(path)]
-    else:
-        args = ["import", str(path), "--start", "0.5,-0.5", "--goal", "1.5,-1.5", "--out", str(out)]
-    begin = time.perf_counter()
-    result = runner.invoke(app, args)
-    return result, time.perf_counter() - begin
-
-
-def assert_refused(path: Path, out: Path, fragment: str = "") -> None:
-    result, seconds = run(path, out)
-    lines = result.stderr.strip().splitlines()
-    assert result.exit_code == 2, result.output
-    assert len(lines) == 1 and lines[0].startswith(f"error: {path}"), result.stderr
-    assert fragment in lines[0], lines[0]
-    assert "Traceback" not in result.output and not out.exists()
-    assert seconds < SECONDS
 
 
 def test_the_corpus_is_all_listed():
@@ -228,34 +212,11 @@ def test_a_resolution_that_collapses_or_overflows_the_map_is_refused(resolution,
 
 # -- random and mutated files through the CLI ------------------------------------------------------
 
-NASTY = st.sampled_from(
-    [0, -1, 1e308, -1e308, 1e-320, 10**19, "x", "\x1b[2J\n", None, True, [], {}, [[[]]], 2.5]
-)
-
-
-def _mutated(draw, value, depth=0):
-    """`value` with one random part replaced, deleted or left."""
-    if isinstance(value, dict) and value and depth < 4:
-        key = draw(st.sampled_from(sorted(value)))
-        action = draw(st.sampled_from(["replace", "delete", "descend"]))
-        if action == "delete":
-            return {k: v for k, v in value.items() if k != key}
-        new = draw(NASTY) if action == "replace" else _mutated(draw, value[key], depth + 1)
-        return {**value, key: new}
-    if isinstance(value, list) and value and depth < 4:
-        i = draw(st.integers(0, len(value) - 1))
-        new = draw(NASTY) if draw(st.booleans()) else _mutated(draw, value[i], depth + 1)
-        return [*value[:i], new, *value[i + 1 :]]
-    return draw(NASTY)
-
 
 @st.composite
 def scenario_texts(draw) -> str:
-    data = _mutated(draw, {**GOOD, "weights": {"length": 1.0}, "param_bounds": {"d2": [1, 20]}})
-    text = json.dumps(data)
-    if draw(st.booleans()):
-        text = text[: draw(st.integers(0, len(text)))]
-    return text
+    data = mutated(draw, {**GOOD, "weights": {"length": 1.0}, "param_bounds": {"d2": [1, 20]}})
+    return truncated(draw, json.dumps(data))
 
 
 ROS_KEYS = {
@@ -272,9 +233,8 @@ ROS_KEYS = {
 @st.composite
 def map_files(draw) -> tuple[str, bytes]:
     if draw(st.booleans()):
-        data = _mutated(draw, ROS_KEYS)
-        text = json.dumps(data).encode()  # JSON is YAML
-        return "m.yaml", text[: draw(st.integers(0, len(text)))] if draw(st.booleans()) else text
+        data = mutated(draw, ROS_KEYS)
+        return "m.yaml", truncated(draw, json.dumps(data)).encode()  # JSON is YAML
     rows, cols = draw(st.integers(1, 6)), draw(st.integers(1, 6))
     cells = draw(st.lists(st.sampled_from(".@TSx\t"), min_size=rows * cols, max_size=rows * cols))
     header = [
@@ -284,23 +244,7 @@ def map_files(draw) -> tuple[str, bytes]:
         "map",
     ]
     body = ["".join(cells[r * cols : (r + 1) * cols]) for r in range(rows)]
-    text = "\n".join(header + body).encode()
-    return "m.map", text[: draw(st.integers(0, len(text)))] if draw(st.booleans()) else text
-
-
-def assert_clean(result, seconds, path: Path, out: Path) -> None:
-    assert result.exit_code in (0, 2), result.output
-    assert "Traceback" not in result.output and "internal error" not in result.output
-    assert seconds < SECONDS
-    if result.exit_code == 2:
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and str(path) in lines[0], result.stderr
-        assert not out.exists()
-
-
-FAST = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
+    return "m.map", truncated(draw, "\n".join(header + body)).encode()
 
 
 @FAST
@@ -308,7 +252,7 @@ FAST = settings(
 def test_mutated_scenarios_validate_or_exit_2(tmp_path, text):
     path = tmp_path / "s.json"
     path.write_text(text)
-    assert_clean(*run(path, tmp_path / "unused.json"), path, tmp_path / "unused.json")
+    assert_clean(*run_input(path, tmp_path / "unused.json"), path, tmp_path / "unused.json")
 
 
 @FAST
@@ -319,7 +263,7 @@ def test_mutated_maps_import_or_exit_2(tmp_path, case):
     path, out = tmp_path / name, tmp_path / "out.json"
     out.unlink(missing_ok=True)
     path.write_bytes(content)
-    assert_clean(*run(path, out), path, out)
+    assert_clean(*run_input(path, out), path, out)
 
 
 @pytest.mark.parametrize("spread", [3.0, 0.5])  # disjoint squares; overlapping ones
