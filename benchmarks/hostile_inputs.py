@@ -111,11 +111,18 @@ def nested_groups(depth: int = 2000) -> str:
     return svg("<g>" * depth + '<rect x="1" y="1" width="2" height="2"/>' + "</g>" * depth)
 
 
-def long_path(segments: int) -> str:
-    """One closed zigzag path of `segments` line segments inside the 100 × 100 page."""
-    rng = np.random.default_rng(0)
-    points = np.column_stack([np.linspace(20, 80, segments), 40 + rng.random(segments) * 20])
-    coordinates = " ".join(f"{x:.4f},{y:.4f}" for x, y in points)
+def long_path(segments: int, crossing: bool = False) -> str:
+    """One closed path of `segments` line segments inside the 100 × 100 page: a star of
+    alternating radii (a simple polygon), or a zigzag whose closing segment crosses nearly
+    every other one (`crossing`)."""
+    if crossing:
+        rng = np.random.default_rng(0)
+        xs, ys = np.linspace(20, 80, segments), 40 + rng.random(segments) * 20
+    else:
+        angles = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+        radii = np.where(np.arange(segments) % 2, 20.0, 25.0)
+        xs, ys = 50 + radii * np.cos(angles), 50 + radii * np.sin(angles)
+    coordinates = " ".join(f"{x:.4f},{y:.4f}" for x, y in zip(xs, ys, strict=True))
     return svg(f'<path d="M {coordinates} Z"/>')
 
 
@@ -484,22 +491,27 @@ COLUMNS = ("case", "command", "issue", "exit", "wall s", "peak MB", "lines", "ve
 
 
 def run_case(case: Case, timeout: float, max_mb: float) -> list[dict]:
-    rows = []
+    """The case's rows; a command after one that did not exit 0 is not run (its input is
+    missing), and tabled as such."""
+    rows, failed = [], False
+    env = "".join(f"{k}={v} " for k, v in case.env.items())
+    steps = [(s, "(setup)") for s in case.setup] + [(s, case.issue) for s in case.steps]
     with tempfile.TemporaryDirectory(prefix="hostile-") as tmp:
         where = Path(tmp)
         case.make(where)
-        for step, issue in [(s, "(setup)") for s in case.setup] + [
-            (s, case.issue) for s in case.steps
-        ]:
+        for step, issue in steps:
             if callable(step):
                 step(where)
                 continue
+            row = {"case": case.name, "command": env + "navopt " + " ".join(step), "issue": issue}
+            if failed:
+                rows.append({**row, **dict.fromkeys(COLUMNS[3:], "-"), "verdict": "not run"})
+                continue
             outcome = run(step, where, case.env, timeout, max_mb)
+            failed = outcome.status != "0"
             first = outcome.stderr[0] if outcome.stderr else ""
-            env = "".join(f"{k}={v} " for k, v in case.env.items())
             rows.append({
-                "case": case.name, "command": env + "navopt " + " ".join(step),
-                "issue": issue, "exit": outcome.status, "wall s": f"{outcome.seconds:.1f}",
+                **row, "exit": outcome.status, "wall s": f"{outcome.seconds:.1f}",
                 "peak MB": f"{outcome.peak_mb:.0f}", "lines": str(len(outcome.stderr)),
                 "verdict": verdict(outcome),
                 "stderr": first.encode("unicode_escape").decode()[:SHOWN],
