@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from navopt.limits import shown_text
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV1 = ROOT / "scenarios" / "env1.json"
 _SCRIPT = Path(sys.executable).with_name("navopt")
@@ -237,7 +239,8 @@ def nested_json(depth: int) -> str:
 
 
 def big_integer(digits: int) -> str:
-    return scenario().replace('"max_steps"', f'"x": {"9" * digits}, "max_steps"', 1)
+    """env1 with a `max_steps` of `digits` digits."""
+    return scenario(max_steps="BIG").replace('"BIG"', "9" * digits)
 
 
 TINY_PGM = pgm("room.pgm", lambda: np.full((4, 4), 254, np.uint8))
@@ -371,7 +374,7 @@ def cases() -> list[Case]:
              write("m.map", movingai(np.eye(4, dtype=bool)[:, ::-1])),
              [imported("m.map", "0.5,-0.5", "3.5,-3.5", "--resolution", "1e-300")]),
         Case("ros-origin-1e308", EXIT_1,
-             both(write("m.yaml", ros_yaml("room.pgm", 0.5, "[1e308, -2.0, 0.0]")), TINY_PGM),
+             both(write("m.yaml", ros_yaml("room.pgm", 0.5, "[1.0e+308, -2.0, 0.0]")), TINY_PGM),
              [imported("m.yaml", "0.2,0.2", "1.8,1.8")]),
         Case("scenario-bounds-zero", EXIT_1, write("s.json", scenario(bounds=[0, 0, 0, 0])),
              [["solve", "s.json", "--max-evals", "20"]]),
@@ -514,7 +517,7 @@ def run_case(case: Case, timeout: float, max_mb: float) -> list[dict]:
                 **row, "exit": outcome.status, "wall s": f"{outcome.seconds:.1f}",
                 "peak MB": f"{outcome.peak_mb:.0f}", "lines": str(len(outcome.stderr)),
                 "verdict": verdict(outcome),
-                "stderr": first.encode("unicode_escape").decode()[:SHOWN],
+                "stderr": shown_text(first)[:SHOWN],
             })  # fmt: skip
     return rows
 

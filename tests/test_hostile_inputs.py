@@ -78,3 +78,15 @@ def test_a_command_past_its_bound_is_killed_and_a_bug(tmp_path, timeout, max_mb,
 )
 def test_the_verdict(status, stderr, stdout, expected):
     assert hi.verdict(hi.Outcome(status, 1.0, 100.0, stderr, stdout)) == expected
+
+
+def test_a_command_after_a_failed_one_is_not_run():
+    case = hi.Case("t", "x", hi.write("s.json", "{"), [["validate", "s.json"], ["solve", "s.json"]])
+    first, second = hi.run_case(case, 60, 1e6)
+    assert (first["exit"], first["verdict"]) == ("2", "refused")
+    assert first["stderr"].startswith("error: s.json: invalid JSON")
+    assert (second["exit"], second["verdict"], second["command"]) == (
+        "-",
+        "not run",
+        "navopt solve s.json",
+    )
