@@ -426,6 +426,11 @@ def test_random_triangles_keep_the_clearance(s, c):
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(rectangles_scenario())
 def test_random_rectangles_match_the_unpruned_graph(s):
+    assert_matches_the_unpruned_graph(s)
+
+
+def assert_matches_the_unpruned_graph(s: Scenario) -> None:
+    """The optimum at clearance 0 is the unpruned graph's, or neither has a path."""
     try:
         expected = unpruned_length(s, 0.0)
     except nx.NetworkXNoPath:
@@ -725,15 +730,9 @@ def test_outline_verdicts_on_pixel_maps_are_exact(s):
     seen, ends, region = _verdicts(s, 0.0, corners=1000)
     covered = shapely.covers(region.free, shapely.linestrings(ends)) if len(ends) else []
     assert np.array_equal(covered[seen != 0], seen[seen != 0] > 0)
-    pinched = region.outline[2].any()
+    pinched = region.outline[3].any()
     assert pinched or np.all(seen != 0)
-    try:
-        expected = unpruned_length(s, 0.0)
-    except nx.NetworkXNoPath:
-        with pytest.raises(NoPathError):
-            shortest_path(s)
-        return
-    assert optimal_length(s) == pytest.approx(expected, rel=1e-12)
+    assert_matches_the_unpruned_graph(s)
 
 
 def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkeypatch):
