@@ -62,3 +62,33 @@ def test_nodes_within_half_a_cell_of_a_thin_wall_are_blocked_and_the_next_ones_f
     free = Raster.nodes(bounds, 11, wall).free
     assert free[5, [3, 4, 5, 6]].tolist() == [True, False, False, True]
     assert np.array_equal(free, union_buffer_free(bounds, 11, wall))
+
+
+def test_a_part_too_large_to_buffer_blocks_the_nodes_within_the_radius(monkeypatch):
+    """Above _BUFFERED_VERTICES a part is measured, not buffered: its nodes are exactly those
+    within half a cell of it, which hold every node its buffer would (GEOS's polygonal buffer
+    lies inside the true one), and the rest of the map's parts are buffered as before."""
+    from navopt.geometry import raster
+
+    angles = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    radii = np.where(np.arange(400) % 2, 3.0, 4.0)  # a spiky star
+    star = shapely.Polygon(
+        np.column_stack([6 + radii * np.cos(angles), -6 + radii * np.sin(angles)])
+    )
+    square = shapely.box(0.5, -1.5, 1.5, -0.5)
+    blocked = shapely.union_all([star, square])
+    buffered = Raster.nodes(BOUNDS, 61, blocked)
+    monkeypatch.setattr(raster, "_BUFFERED_VERTICES", 100)  # the star only
+    measured_parts = []
+    dwithin = shapely.dwithin
+    monkeypatch.setattr(
+        shapely, "dwithin", lambda part, *a: measured_parts.append(part) or dwithin(part, *a)
+    )
+    measured = Raster.nodes(BOUNDS, 61, blocked)
+    assert [part.equals(star) for part in measured_parts] == [True]
+    near = shapely.dwithin(star, shapely.points(measured.gx, measured.gy), 0.5 * measured.hx)
+    assert np.array_equal(~measured.free & ~buffered.free, ~buffered.free)  # a superset
+    extra = ~measured.free & buffered.free
+    assert np.all(near[extra])  # any more lie within the radius
+    box = (measured.gx > 0) & (measured.gx < 2) & (measured.gy > -2) & (measured.gy < 0)
+    assert np.array_equal(measured.free[box], buffered.free[box])  # the square as before

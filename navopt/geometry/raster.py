@@ -69,19 +69,33 @@ def _near(blocked, radius: float, gx: np.ndarray, gy: np.ndarray, spacing) -> np
     """Which nodes of the regular grid (gx, gy) meet `blocked` buffered by `radius`: each part
     buffered on its own and tested on the nodes in its box only. The buffer of the whole union,
     one GEOS call, is the same set (a union's buffer is the union of its parts') but costs far
-    more than linear time: 81 s on a 512² noise map's 12,529 parts, where this takes seconds."""
-    parts = shapely.buffer(shapely.get_parts(blocked), radius)
-    shapely.prepare(parts)
+    more than linear time: 81 s on a 512² noise map's 12,529 parts, where this takes seconds.
+    A part of more than _BUFFERED_VERTICES vertices is not buffered (GEOS's buffer of one
+    spiky polygon grows with the square of its vertices: 2.3 GB at 36,000): its nodes are
+    those within `radius` of it, a few more than its polygonal buffer holds."""
+    parts = shapely.get_parts(blocked)
+    large = shapely.get_num_coordinates(parts) > _BUFFERED_VERTICES
+    shapes = parts.copy()
+    shapes[~large] = shapely.buffer(parts[~large], radius)
+    shapely.prepare(shapes)
     x0, y0 = gx[0, 0], gy[0, 0]
     (ny, nx), (hx, hy) = gx.shape, spacing
     # Index ranges a node wider on each side than the boxes: the exact test below decides.
-    boxes = shapely.bounds(parts)
+    boxes = shapely.bounds(shapes) + np.where(large, radius, 0.0)[:, None] * [-1, -1, 1, 1]
     i0 = np.clip(np.floor((boxes[:, 0] - x0) / hx).astype(np.int64) - 1, 0, nx)
     i1 = np.clip(np.ceil((boxes[:, 2] - x0) / hx).astype(np.int64) + 2, 0, nx)
     j0 = np.clip(np.floor((boxes[:, 1] - y0) / hy).astype(np.int64) - 1, 0, ny)
     j1 = np.clip(np.ceil((boxes[:, 3] - y0) / hy).astype(np.int64) + 2, 0, ny)
     hit = np.zeros(gx.shape, dtype=bool)
-    for part, a, b, c, d in zip(parts, i0, i1, j0, j1, strict=True):
+    for shape, whole, a, b, c, d in zip(shapes, large, i0, i1, j0, j1, strict=True):
         window = (slice(c, d), slice(a, b))
-        hit[window] |= shapely.intersects_xy(part, gx[window], gy[window])
+        if whole:
+            nodes = shapely.points(gx[window], gy[window])
+            hit[window] |= shapely.dwithin(shape, nodes, radius)
+        else:
+            hit[window] |= shapely.intersects_xy(shape, gx[window], gy[window])
     return hit
+
+
+# Vertices of one blocked part above which `_near` measures distances instead of buffering.
+_BUFFERED_VERTICES = 20_000
