@@ -686,19 +686,20 @@ def _visibility(u, near, points, seg, wedge, succ, pinch, grid):
             if verdict == _BLOCKED:
                 break
         if verdict == _FREE and not (met_a and met_b):
-            verdict = _UNSURE_VERDICT  # a corner end not on the outline: rounding moved it
+            verdict = _OPEN  # a corner end not on the outline: rounding moved it
         out[k] = 1 if verdict == _FREE else (-1 if verdict == _BLOCKED else 0)
     return out
 
 
-# How a segment meets the outline, from best to worst (the worst of several is their max).
-_FREE, _UNSURE_VERDICT, _BLOCKED = 0, 1, 2
+# How a segment meets the outline, from best to worst (the worst of several is their max):
+# free, open (only shapely can tell), blocked.
+_FREE, _OPEN, _BLOCKED = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
 def _meets(ax, ay, bx, by, e, seg, wedge, succ, pinch):
     """How segment a–b meets outline edge e, c–d (free on its left): _BLOCKED if it crosses it or
-    goes from where it meets it into the blocked side, _UNSURE_VERDICT if it meets it at a pinch
+    goes from where it meets it into the blocked side, _OPEN if it meets it at a pinch
     or a spike, else _FREE; and whether it meets the edge at a, and at b."""
     cx, cy, dx, dy = seg[e, AX], seg[e, AY], seg[e, BX], seg[e, BY]
     oc = orient(ax, ay, bx, by, cx, cy)
@@ -737,7 +738,7 @@ def _at_vertex(ax, ay, bx, by, k, wedge, pinch):
     at_a = wx == ax and wy == ay
     at_b = wx == bx and wy == by
     if pinch[k]:
-        return _UNSURE_VERDICT, at_a, at_b
+        return _OPEN, at_a, at_b
     w = wedge[k]
     verdict = _FREE
     if not at_a:
@@ -760,7 +761,7 @@ def _into_free(wx, wy, px, py, qx, qy, tx, ty):
         return _BLOCKED if s_p > 0 and s_q < 0 else _FREE
     if _within(px, py, qx, qy, wx, wy):  # straight on: the half-plane left of p → q
         return _FREE if s_q >= 0 else _BLOCKED
-    return _UNSURE_VERDICT  # a spike: the ring turns back on itself
+    return _OPEN  # a spike: the ring turns back on itself
 
 
 @numba.njit(cache=True, inline="always")
