@@ -4,7 +4,9 @@ the exact determinant of the given doubles, never flipped or zeroed by rounding 
 
 A floating-point filter decides almost every call; only near-collinear triples fall back to an
 exact sum of the determinant's six products, each split exactly into two doubles (Dekker). Exact
-zeros are certain too, so collinear points on a pixel map are known to be collinear.
+zeros are certain too, so collinear points on a pixel map are known to be collinear. Exact as
+long as no product of two coordinates underflows: a coordinate below about 1e-150 in magnitude,
+but not 0, is the one case where a sign may be lost.
 """
 
 from __future__ import annotations
