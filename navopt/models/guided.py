@@ -347,6 +347,11 @@ def _cell(grid, x, y, x0, y0, hx, hy):
 def sample(grid, x, y, x0, y0, hx, hy):
     """Bilinear interpolation of `grid` at (x, y), clamped to the grid."""
     i, j, tx, ty = _cell(grid, x, y, x0, y0, hx, hy)
+    return _bilinear(grid, i, j, tx, ty)
+
+
+@numba.njit(cache=True, inline="always")
+def _bilinear(grid, i, j, tx, ty):
     return (1.0 - ty) * ((1.0 - tx) * grid[j, i] + tx * grid[j, i + 1]) + ty * (
         (1.0 - tx) * grid[j + 1, i] + tx * grid[j + 1, i + 1]
     )
@@ -385,7 +390,7 @@ def sample_free(grid, x, y, x0, y0, hx, hy):
             elif w > 0.0:
                 clean = False
     if clean:  # `sample` itself, to the bit
-        return sample(grid, x, y, x0, y0, hx, hy)
+        return _bilinear(grid, i, j, tx, ty)
     if free == 0.0:
         return BLOCKED
     return total / free + (1.0 - free) * max(hx, hy)
