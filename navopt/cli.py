@@ -21,7 +21,7 @@ from typing import Annotated, Any
 import typer
 
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS, StopRule
-from navopt.options import MAX_POPULATION
+from navopt.options import MAX_POPULATION, options_text
 from navopt.terminal import printable
 
 app = typer.Typer(
@@ -566,12 +566,7 @@ def _plan_summary(doc: dict[str, Any]) -> str:
     )
     from navopt.planners import describe_budget
 
-    given = doc["budget"]
-    budget = (
-        describe_budget(given)
-        if "used" in given
-        else ", ".join(f"{v:g} {k}" for k, v in given.items())
-    )
+    budget = describe_budget(doc["budget"])
     head = printable(
         f"{doc['scenario']} · {doc['planner']} · seed {doc['seed']}: {doc['status']}, "
         f"{_state(doc['reached'], doc['collision'])}"
@@ -1275,10 +1270,10 @@ def _tune_summary(outcome, out: Path) -> str:
     ]
     if len(tuned.attempts) > 1:
         tried = ", ".join(
-            f"{_options_text(a['model_options'])}: {a['training_success']:.0%} of training"
+            f"{options_text(a['model_options'])}: {a['training_success']:.0%} of training"
             for a in tuned.attempts
         )
-        lines.append(f"  tried {tried}; kept {_options_text(tuned.model_options)}")
+        lines.append(f"  tried {tried}; kept {options_text(tuned.model_options)}")
     for name, figures in tuned.figures.items():
         ratio = figures["length_ratio_same_clearance"]
         shown = (
@@ -1293,10 +1288,6 @@ def _tune_summary(outcome, out: Path) -> str:
         )
     lines.append(printable(f"  tuned field: {out}"))
     return "\n".join(lines)
-
-
-def _options_text(options: dict) -> str:
-    return " ".join(f"{key}={value}" for key, value in sorted(options.items())) or "defaults"
 
 
 @app.command("go")

@@ -4,11 +4,14 @@ Options arrive as keyword arguments from `navopt solve --option KEY=VALUE` (read
 as a string) or from Python, so `pop_size=4.0` or `pop_size="abc"` reach a factory as they are.
 A factory checks each option where it enters; each check raises `ValueError` with one line that
 names the option and the type it expects, which navopt reports as bad input (exit status 2).
+`options_text` is how reports and summaries show a set of options.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from numbers import Integral, Real
+from typing import Any
 
 # The largest population an option may ask for: a generation evaluates every member, so a
 # larger one would take hours per generation or run out of memory before the first.
@@ -55,3 +58,8 @@ def text(name: str, value):
 
 def _or_null(expected: str, optional: bool) -> str:
     return f"{expected} or null" if optional else expected
+
+
+def options_text(options: Mapping[str, Any]) -> str:
+    """Options as `key=value` pairs in key order, or "defaults" for none."""
+    return ", ".join(f"{k}={v}" for k, v in sorted(options.items())) or "defaults"

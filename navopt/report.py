@@ -42,6 +42,7 @@ from scipy.stats import mannwhitneyu
 
 from navopt.evaluation.navigator import navigate
 from navopt.files import write_text
+from navopt.options import options_text
 from navopt.params import FieldParams
 from navopt.planners import describe_budget
 from navopt.plot import (
@@ -314,7 +315,7 @@ def table_markdown(
         lines += [
             f"Algorithms' stop: {stop}. Options: "
             + "; ".join(
-                f"{a}: {_options_text(study['options'].get(a, {}))}" for a in study["algorithms"]
+                f"{a}: {options_text(study['options'].get(a, {}))}" for a in study["algorithms"]
             )
             + ".",
             "",
@@ -358,7 +359,7 @@ def comparison_markdown(
         lines += [
             "Planners: "
             + "; ".join(
-                f"{name}: {_options_text(spec['options'])}, "
+                f"{name}: {options_text(spec['options'])}, "
                 f"budget {describe_budget(spec['budget'])}, "
                 f"clearance {spec['clearance']:g}{', simplified' if spec['simplify'] else ''}"
                 for name, spec in study["planners"].items()
@@ -397,10 +398,6 @@ def comparison_markdown(
         "",
     ]
     return "\n".join(lines)
-
-
-def _options_text(options: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sorted(options.items())) or "defaults"
 
 
 # --------------------------------------------------------------------------------------------
