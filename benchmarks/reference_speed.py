@@ -16,7 +16,8 @@ first.
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
 emptied first, so each time (wall and CPU) is one cold call: the free region, its corners and
-outline grid, then the A* search. The depot pairs are benchmarks/real_maps.py's (navigation2's
+outline grid, then the A* search; beside it, the segments the search left to `shapely.covers`.
+The depot pairs are benchmarks/real_maps.py's (navigation2's
 depot, seed 0).
 """
 
@@ -31,6 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from navopt.geometry import optimum
 from navopt.scenario import Scenario
@@ -49,17 +51,27 @@ def scenarios(extra: list[Path]) -> list[Scenario]:
     return found + [Scenario.load(path) for path in extra]
 
 
-def cold_length(scenario: Scenario, clearance: float) -> tuple[float | None, float, float]:
-    """The optimum's length (None where there is none) and the wall and CPU seconds one uncached
-    call took (the CPU time is what a busy machine does not inflate)."""
+def cold_length(scenario: Scenario, clearance: float) -> tuple[float | None, float, float, int]:
+    """The optimum's length (None where there is none), the wall and CPU seconds one uncached
+    call took (the CPU time is what a busy machine does not inflate), and how many segments it
+    left to `shapely.covers` (those its exact outline test could not decide)."""
     optimum._solve.cache_clear()
     optimum._region.cache_clear()
+    covers, asked = shapely.covers, [0]
+
+    def counted(*args, **kwargs):
+        asked[0] += 1
+        return covers(*args, **kwargs)
+
+    shapely.covers = counted  # optimum calls it through the module
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         length = optimum.shortest_path(scenario, clearance, arrival=scenario.tolerance).length
     except ValueError:
         length = None
-    return length, time.perf_counter() - wall, time.process_time() - cpu
+    finally:
+        shapely.covers = covers
+    return length, time.perf_counter() - wall, time.process_time() - cpu, asked[0]
 
 
 def main() -> None:
@@ -81,11 +93,11 @@ def main() -> None:
     for scenario in scenarios(args.scenario):
         row = lengths.setdefault(scenario.name, {})
         for c in clearances:
-            length, wall, cpu = cold_length(scenario, c)
+            length, wall, cpu, covers = cold_length(scenario, c)
             row[repr(c)] = length
             shown = "none" if length is None else f"{length:.6f}"
             print(f"{scenario.name:>12}  c={c:<5g} length {shown:>14}  {wall:7.3f} s wall"
-                  f"  {cpu:7.3f} s CPU")  # fmt: skip
+                  f"  {cpu:7.3f} s CPU  {covers:6d} shapely.covers")  # fmt: skip
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
     if args.save is not None:
         args.save.write_text(json.dumps(lengths, indent=1))
