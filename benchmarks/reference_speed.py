@@ -15,8 +15,8 @@ first.
 
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
-emptied first, so each time (wall and CPU) is one cold call: the free region, its corners and
-outline grid, then the A* search; beside it, the segments the search left to `shapely.covers`.
+emptied first, so each time (wall and CPU) is one cold call: the free region (GEOS), its
+triangulation and the mesh search (navopt.geometry.mesh_search), the last two also apart.
 The depot pairs are benchmarks/real_maps.py's (navigation2's
 depot, seed 0).
 """
@@ -32,9 +32,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import shapely
 
-from navopt.geometry import optimum
+from navopt.geometry import mesh_search, optimum
 from navopt.scenario import Scenario
 
 HERE = Path(__file__).resolve().parent
@@ -51,27 +50,38 @@ def scenarios(extra: list[Path]) -> list[Scenario]:
     return found + [Scenario.load(path) for path in extra]
 
 
-def cold_length(scenario: Scenario, clearance: float) -> tuple[float | None, float, float, int]:
-    """The optimum's length (None where there is none), the wall and CPU seconds one uncached
-    call took (the CPU time is what a busy machine does not inflate), and how many segments it
-    left to `shapely.covers` (those its exact outline test could not decide)."""
+def cold_length(scenario: Scenario, clearance: float) -> tuple[float | None, float, dict]:
+    """The optimum's length (None where there is none), the wall seconds one uncached call took,
+    and its CPU seconds (what a busy machine does not inflate): in all, and in the mesh search's
+    two stages, the triangulation and the search (the rest is the free region, GEOS's)."""
     optimum._solve.cache_clear()
     optimum._region.cache_clear()
-    covers, asked = shapely.covers, [0]
+    optimum._union.cache_clear()
+    spent = dict.fromkeys(("triangulate", "shortest_path"), 0.0)
+    originals = {name: getattr(mesh_search, name) for name in spent}
 
-    def counted(*args, **kwargs):
-        asked[0] += 1
-        return covers(*args, **kwargs)
+    def timed(name):
+        def call(*args, **kwargs):
+            begun = time.process_time()
+            try:
+                return originals[name](*args, **kwargs)
+            finally:
+                spent[name] += time.process_time() - begun
 
-    shapely.covers = counted  # optimum calls it through the module
+        return call
+
+    for name in spent:
+        setattr(mesh_search, name, timed(name))  # optimum calls them through the module
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         length = optimum.shortest_path(scenario, clearance, arrival=scenario.tolerance).length
     except ValueError:
         length = None
     finally:
-        shapely.covers = covers
-    return length, time.perf_counter() - wall, time.process_time() - cpu, asked[0]
+        for name, original in originals.items():
+            setattr(mesh_search, name, original)
+    spent["all"] = time.process_time() - cpu
+    return length, time.perf_counter() - wall, spent
 
 
 def main() -> None:
@@ -93,11 +103,12 @@ def main() -> None:
     for scenario in scenarios(args.scenario):
         row = lengths.setdefault(scenario.name, {})
         for c in clearances:
-            length, wall, cpu, covers = cold_length(scenario, c)
+            length, wall, cpu = cold_length(scenario, c)
             row[repr(c)] = length
             shown = "none" if length is None else f"{length:.6f}"
             print(f"{scenario.name:>12}  c={c:<5g} length {shown:>14}  {wall:7.3f} s wall"
-                  f"  {cpu:7.3f} s CPU  {covers:6d} shapely.covers")  # fmt: skip
+                  f"  {cpu['all']:7.3f} s CPU (triangles {cpu['triangulate']:.3f},"
+                  f" search {cpu['shortest_path']:.3f})")  # fmt: skip
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
     if args.save is not None:
         args.save.write_text(json.dumps(lengths, indent=1))
@@ -127,6 +138,7 @@ def plans_and_references(found: list[Scenario], planner: str, iterations: int | 
     def judging():
         optimum._solve.cache_clear()
         optimum._region.cache_clear()
+        optimum._union.cache_clear()
         marks[:] = time.perf_counter(), time.process_time()
 
     for scenario in found:

@@ -4,10 +4,9 @@ part is
 verbatim from before the index (workspace.polyline_clearance, metrics._mean_clearance); the
 guided model's walls are added the same way the indexed kernels add them.
 
-`dense_shortest_path` is navopt.geometry.optimum's visibility graph as it was before the lazy A*:
-every
-outline vertex, dense N × N tangent tests, one `shapely.covers` per tangent pair, and Dijkstra
-on the whole graph; the reference the lazy search must equal."""
+`dense_shortest_path` is navopt.geometry.optimum's visibility graph as it was before any faster
+search: every outline vertex, dense N × N tangent tests, one `shapely.covers` per tangent pair,
+and Dijkstra on the whole graph; the reference the mesh search must equal."""
 
 from __future__ import annotations
 
@@ -20,7 +19,7 @@ from scipy.sparse import coo_array
 from scipy.sparse.csgraph import dijkstra
 
 from navopt.evaluation.metrics import wall_dist_sq
-from navopt.geometry.optimum import _TANGENT_TOL, INFLATION, QUAD_SEGS
+from navopt.geometry.optimum import INFLATION, QUAD_SEGS
 from navopt.geometry.workspace import (
     AX,
     AY,
@@ -33,6 +32,10 @@ from navopt.geometry.workspace import (
     segments_touch,
 )
 from navopt.models.base import edge_integral
+
+# Relative slack of the dense graph's tangent test: a near-tangent pair kept is one more
+# `shapely.covers`, never a missed edge.
+_TANGENT_TOL = 1e-9
 
 
 @numba.njit(cache=True)

@@ -2,7 +2,6 @@
 for, and agreement with an unpruned visibility graph (every vertex pair tested) in networkx."""
 
 import math
-from fractions import Fraction
 from pathlib import Path
 
 import networkx as nx
@@ -16,6 +15,7 @@ from hypothesis import strategies as st
 import navopt
 from navopt import Scenario, ScenarioError
 from navopt.algorithms.termination import StopRule
+from navopt.geometry import mesh_search
 from navopt.geometry.optimum import (
     INFLATION,
     QUAD_SEGS,
@@ -624,82 +624,97 @@ def test_the_faster_search_gives_an_imported_maps_lengths_as_before():
         assert shortest_path(s, c, arrival=s.tolerance).length == pytest.approx(before, abs=1e-9)
 
 
-def _verdicts(s: Scenario, c: float, corners: int = 100):
-    """`_visibility`'s verdicts on the segments from about `corners` corners to their tangent
-    candidates (as if each corner were settled first, so every candidate is shorter), with the
-    segments and the region."""
+def _depot() -> Scenario:
+    from navopt.importers import import_map
+
+    return Scenario.from_dict(
+        import_map(
+            DEPOT, (19.236242957107923, 4.14122605627541), (1.2374004228730797, 0.2536992053629216)
+        )
+    )
+
+
+def _region_of(s: Scenario, c: float):
     from navopt.geometry import optimum
 
-    region = optimum._region(
+    return optimum._region(
         tuple(map(float, s.bounds)),
         tuple(map(float, s.goal)),
         tuple(shapely.to_wkb(s.obstacles)),
         c,
         s.tolerance if c > 0 else 0.0,
     )
-    points = np.vstack([s.start, s.goal, region.vertices])
-    unit_before = optimum._unit(region.before - points[2:])
-    unit_after = optimum._unit(region.after - points[2:])
-    cells = optimum._point_cells(points)
-    n = len(points)
-    done, dist = np.zeros(n, dtype=bool), np.full(n, np.inf)
-    seen, ends = [], []
-    for u in range(0, n, max(1, n // corners)):
-        dist[:] = np.inf
-        dist[u] = 0.0
-        near, through = np.empty(n, dtype=np.int64), np.empty(n)
-        m = optimum._shorter_tangents(
-            u, points, unit_before, unit_after, done, dist, np.zeros(n), cells, near, through
-        )
-        seen.append(optimum._visibility(u, near[:m], points, *region.outline))
-        ends.append(np.stack([np.broadcast_to(points[u], (m, 2)), points[near[:m]]], 1))
-    return np.concatenate(seen), np.concatenate(ends), region
 
 
-def _exact_orient(a, b, c) -> int:
-    a, b, c = ((Fraction(float(x)), Fraction(float(y))) for x, y in (a, b, c))
-    det = (a[0] - c[0]) * (b[1] - c[1]) - (a[1] - c[1]) * (b[0] - c[0])
-    return (det > 0) - (det < 0)
+def assert_tiles_the_region(mesh: mesh_search.Mesh, region) -> None:
+    """The triangles cover the region exactly once, each meets its neighbours edge to edge (the
+    same two vertices, the other way round), and the edges with no neighbour are the outline."""
+    corners = mesh.xy[mesh.triangles]
+    u, w = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    turn = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    assert np.all(turn > 0)  # counterclockwise, none flat
+    assert turn.sum() / 2 == pytest.approx(region.area, rel=1e-9)
+    t, j = np.nonzero(mesh.across >= 0)
+    q, k = mesh.across[t, j], mesh.entry[t, j]
+    assert np.array_equal(mesh.across[q, k], t) and np.array_equal(mesh.entry[q, k], j)
+    assert np.array_equal(mesh.triangles[q, k], mesh.triangles[t, (j + 1) % 3])
+    assert np.array_equal(mesh.triangles[q, (k + 1) % 3], mesh.triangles[t, j])
+    t, j = np.nonzero(mesh.across < 0)
+    ends = mesh.xy[mesh.triangles[t, j]], mesh.xy[mesh.triangles[t, (j + 1) % 3]]
+    assert np.hypot(*(ends[1] - ends[0]).T).sum() == pytest.approx(region.boundary.length, 1e-9)
+    middles = (ends[0] + ends[1]) / 2
+    assert np.all(shapely.dwithin(region.boundary, shapely.points(middles), 1e-9))
 
 
-def _crosses_exactly(ends, region) -> bool:
-    """Whether segment `ends` crosses an outline edge properly, in rational arithmetic."""
-    a, b = ends
-    segments = region.outline[0]
-    return any(
-        _exact_orient(a, b, e[:2]) * _exact_orient(a, b, e[5:7]) < 0
-        and _exact_orient(e[:2], e[5:7], a) * _exact_orient(e[:2], e[5:7], b) < 0
-        for e in segments
+@pytest.mark.parametrize("c", [0.0, 0.1, 0.3])
+def test_the_triangulation_tiles_the_free_region(c):
+    """On env2 (one piece) and navigation2's depot (cut into pieces: 4,288 edges, walls one pixel
+    thick, so collinear vertices and touching cells everywhere)."""
+    for s in (Scenario.load(SCENARIOS / "env2.json"), _depot()):
+        region = _region_of(s, c)
+        assert_tiles_the_region(region.mesh, region.free)
+
+
+def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):
+    """A region cut into pieces of about 30 vertices, or not cut at all, gives the same optima
+    as the default cut, on the paper's maps and the depot."""
+    from navopt.geometry import optimum
+
+    cases = [(Scenario.load(SCENARIOS / f"{n}.json"), c) for n in sorted(BEFORE) for c in (0, 0.1)]
+    cases += [(_depot(), 0.0), (_depot(), 0.1)]
+    expected = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
+    for piece in (30, 10**9):
+        optimum._solve.cache_clear()
+        optimum._region.cache_clear()
+        monkeypatch.setattr(mesh_search, "_PIECE_VERTICES", piece)
+        lengths = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
+        assert lengths == pytest.approx(expected, abs=1e-9)
+    region = _region_of(*cases[-1])
+    assert_tiles_the_region(region.mesh, region.free)
+
+
+def test_pieces_that_do_not_meet_edge_to_edge_are_triangulated_whole(monkeypatch):
+    """If the pieces' triangles leave a crack (here: a piece left out), the whole region is
+    triangulated at once instead, so the search never meets a wall that is not there."""
+    region = _region_of(_depot(), 0.0).free
+    monkeypatch.setattr(mesh_search, "_PIECE_VERTICES", 200)
+    pieces = mesh_search._pieces(region)
+    assert len(pieces) > 4
+    monkeypatch.setattr(mesh_search, "_pieces", lambda r: pieces[1:])
+    assert not mesh_search._outline_matches(
+        mesh_search._mesh(np.concatenate([mesh_search._triangles(p) for p in pieces[1:]])), region
     )
+    assert_tiles_the_region(mesh_search.triangulate(region), region)
 
 
-@pytest.mark.parametrize(
-    ("path", "c"),
-    [(SCENARIOS / "env2.json", 0.0), (SCENARIOS / "env2.json", 0.3), (DEPOT, 0.0), (DEPOT, 0.1)],
-)
-def test_the_outline_verdicts_are_certain_and_agree_with_shapely(path, c):
-    """Every verdict of `_visibility` on a hundred corners' tangent candidates is certain on
-    these maps (the depot's walls are one pixel thick: collinear corners everywhere), and
-    shapely.covers says the same, but where GEOS's double-double arithmetic misses a crossing
-    that exact rational arithmetic finds (a segment that clips a pixel's corner by 1e-15)."""
-    from navopt.importers import import_map
-
-    if path.suffix == ".json":
-        s = Scenario.load(path)
-    else:
-        s = Scenario.from_dict(
-            import_map(
-                path,
-                (19.236242957107923, 4.14122605627541),
-                (1.2374004228730797, 0.2536992053629216),
-            )
-        )
-    seen, ends, region = _verdicts(s, c)
-    assert len(seen) > 300 and np.all(seen != 0)
-    covered = shapely.covers(region.free, shapely.linestrings(ends))
-    differ = np.flatnonzero(covered != (seen > 0))
-    assert len(differ) < 0.001 * len(seen)
-    assert all(seen[k] < 0 and _crosses_exactly(ends[k], region) for k in differ)
+def test_a_search_that_outgrows_its_first_arrays_gives_the_same_path(monkeypatch):
+    """The search's node and heap arrays start with room for _FIRST_ROOM entries and double:
+    from room for one entry they grow many times, to the same path."""
+    s = Scenario.load(SCENARIOS / "maze.json")
+    mesh = _region_of(s, 0.1).mesh
+    roomy = mesh_search.shortest_path(mesh, s.start, s.goal)
+    monkeypatch.setattr(mesh_search, "_FIRST_ROOM", 1)
+    assert np.array_equal(mesh_search.shortest_path(mesh, s.start, s.goal), roomy)
 
 
 @st.composite
@@ -723,15 +738,12 @@ def pixel_maps(draw):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(pixel_maps())
-def test_outline_verdicts_on_pixel_maps_are_exact(s):
-    """On pixel maps, where segments run along walls and through other corners, every verdict is
-    certain but where the outline pinches (two cells touching at a corner), and each certain one
-    is shapely's; the optimum is the unpruned graph's."""
-    seen, ends, region = _verdicts(s, 0.0, corners=1000)
-    covered = shapely.covers(region.free, shapely.linestrings(ends)) if len(ends) else []
-    assert np.array_equal(covered[seen != 0], seen[seen != 0] > 0)
-    pinched = region.outline[3].any()
-    assert pinched or np.all(seen != 0)
+def test_pixel_maps_match_the_unpruned_graph(s):
+    """On pixel maps paths run along walls, through other corners and through points where two
+    cells touch: the triangulation tiles the free region and the optimum is the unpruned
+    graph's."""
+    region = _region_of(s, 0.0)
+    assert_tiles_the_region(region.mesh, region.free)
     assert_matches_the_unpruned_graph(s)
 
 
@@ -752,37 +764,3 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     assert out["optimal_length_same_clearance"] is None and out["reference_clearance"] is None
     moved = against_optimum(s, np.array([s.start, (3.0, 2.5)]), 1.5, arrived=False)
     assert moved["reference_clearance"] is not None  # a real path that failed keeps its own
-
-
-def test_a_heap_that_grows_gives_the_same_optimum(monkeypatch):
-    """`_search`'s heap starts with room for a few entries per point and doubles when a settled
-    point's edges might not fit: from room for 16 entries it grows many times, to the same path."""
-    from navopt.geometry import optimum
-
-    s = Scenario.load(SCENARIOS / "maze.json")
-    roomy = shortest_path(s, 0.1, arrival=s.tolerance)
-    optimum._solve.cache_clear()
-    monkeypatch.setattr(optimum, "_HEAP_ROOM", 0)
-    grown = shortest_path(s, 0.1, arrival=s.tolerance)
-    assert grown.length == roomy.length and np.array_equal(grown.points, roomy.points)
-
-
-@pytest.mark.parametrize("lazy_room", [0, 1000])
-def test_segments_tested_when_pushed_or_when_popped_give_the_same_optima(monkeypatch, lazy_room):
-    """Segments are pushed untested until the heap holds _LAZY_ROOM entries a point, then tested
-    when pushed: every segment tested when pushed (0) or none (1000) gives the same lengths, on
-    the paper's maps and navigation2's depot (walls one pixel thick)."""
-    from navopt.geometry import optimum
-    from navopt.importers import import_map
-
-    spec = import_map(
-        DEPOT, (19.236242957107923, 4.14122605627541), (1.2374004228730797, 0.2536992053629216)
-    )
-    cases = [(Scenario.load(SCENARIOS / f"{n}.json"), c) for n in sorted(BEFORE) for c in (0, 0.1)]
-    cases += [(Scenario.from_dict(spec), 0.0), (Scenario.from_dict(spec), 0.1)]
-    expected = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
-    optimum._solve.cache_clear()
-    monkeypatch.setattr(optimum, "_LAZY_ROOM", lazy_room)
-    assert [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases] == pytest.approx(
-        expected, abs=1e-9
-    )
