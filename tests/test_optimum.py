@@ -707,6 +707,25 @@ def test_pieces_that_do_not_meet_edge_to_edge_are_triangulated_whole(monkeypatch
     assert_tiles_the_region(mesh_search.triangulate(region), region)
 
 
+def test_a_vertex_inside_a_neighbours_edge_is_split_in():
+    """Earcut may drop a vertex on one side of an edge only (its hole bridges line it up with
+    its neighbours): the triangle above spans (0, 0)–(4, 0), the two below meet at (2, 0). The
+    split makes every inner edge shared, and the search goes straight across."""
+    above = [[0, 0], [4, 0], [2, 2]]
+    below = [[0, 0], [1, -1], [2, 0]], [[2, 0], [3, -1], [4, 0]], [[1, -1], [3, -1], [2, 0]]
+    corners = np.array([above, *below], dtype=float)
+    region = shapely.union_all(shapely.polygons(corners))
+    cracked = mesh_search._mesh(corners)
+    assert not mesh_search._outline_matches(cracked, region)
+    # The crack is a wall: the path goes round by the corner the triangles share.
+    assert np.array_equal(mesh_search.shortest_path(cracked, (2, 1), (2, -0.5))[1], [4, 0])
+    mended = mesh_search._mesh(mesh_search._split_at_junctions(cracked, region))
+    assert_tiles_the_region(mended, region)
+    path = mesh_search.shortest_path(mended, (2, 1), (2, -0.5))
+    assert np.array_equal(path, [[2, 1], [2, -0.5]])
+    assert mesh_search._split_at_junctions(mended, region) is None
+
+
 def test_a_search_that_outgrows_its_first_arrays_gives_the_same_path(monkeypatch):
     """The search's node and heap arrays start with room for _FIRST_ROOM entries and double:
     from room for one entry they grow many times, to the same path."""

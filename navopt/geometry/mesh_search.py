@@ -79,14 +79,35 @@ def triangulate(region: BaseGeometry) -> Mesh:
     with vertices times holes (27 s for a map of 18,672 obstacles) and is ten times slower per
     vertex. A piece whose triangles do not add up to its area is left to GEOS; triangles that do
     not meet edge to edge (earcut drops a vertex that lines up with its neighbours on one side
-    of an edge) are split until they do, and if they still do not, the whole region goes to
-    GEOS."""
-    corners = np.concatenate([np.empty((0, 3, 2))] + [_triangles(p) for p in _pieces(region)])
-    mesh = _mesh(corners)
-    for _ in range(_REPAIRS):
+    of an edge) are split until they do; a piece by a crack that remains goes to GEOS, and if
+    one still remains, the whole region does."""
+    pieces = _pieces(region)
+    by_earcut = np.ones(len(pieces), dtype=bool)
+    for _ in range(2):
+        triangles = [_triangles(p, use) for p, use in zip(pieces, by_earcut, strict=True)]
+        mesh = _mesh(np.concatenate([np.empty((0, 3, 2)), *triangles]))
+        for _ in range(_REPAIRS):
+            if _outline_matches(mesh, region):
+                return mesh
+            split = _split_at_junctions(mesh, region)
+            if split is None:
+                break
+            mesh = _mesh(split)
         if _outline_matches(mesh, region):
             return mesh
-        mesh = _mesh(_split_at_junctions(mesh, region))
+        # Earcut can overlap its own triangles where a piece's outline touches itself, so that
+        # they add up to its area and still leave a gap: those pieces go to GEOS.
+        t, j, head, tail = _loose_edges(mesh, region)
+        ends = mesh.xy[head], mesh.xy[tail]
+        outline = region.boundary
+        shapely.prepare(outline)
+        slack = _TOLERANCE * float(np.ptp(mesh.xy, axis=0).max())
+        along = [shapely.points(ends[0] + f * (ends[1] - ends[0])) for f in (1 / 3, 2 / 3)]
+        crack = ~(
+            shapely.dwithin(outline, along[0], slack) & shapely.dwithin(outline, along[1], slack)
+        )
+        cracks = shapely.linestrings(np.stack([ends[0][crack], ends[1][crack]], axis=1))
+        by_earcut[shapely.STRtree(pieces).query(cracks, predicate="intersects")[1]] = False
     return _mesh(_triangles(region, earcut=False))
 
 
@@ -102,6 +123,7 @@ def _pieces(region: BaseGeometry) -> np.ndarray:
     cuts += [shapely.linestrings([(x0, y), (x1, y)]) for y in y0 + at * (y1 - y0)]
     noded = shapely.union_all(np.concatenate([shapely.get_rings(polygons), cuts]))
     faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
+    shapely.prepare(region)
     return faces[shapely.contains(region, shapely.point_on_surface(faces))]
 
 
@@ -118,20 +140,13 @@ def _triangles(polygon: BaseGeometry, earcut: bool = True) -> np.ndarray:
     return shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
 
 
-def _split_at_junctions(mesh: Mesh, region: BaseGeometry) -> np.ndarray:
+def _split_at_junctions(mesh: Mesh, region: BaseGeometry) -> np.ndarray | None:
     """The mesh's triangles, each split at the vertices that lie inside one of its edges but are
     not its own (earcut drops a vertex that its hole bridges make collinear, on one side of an
     edge only), so that neighbours meet edge to edge. Such an edge and the edges along it on the
-    other side have no neighbour, and none of them is a segment of the region's outline."""
-    t, j = np.nonzero(mesh.across < 0)
-    head, tail = mesh.triangles[t, j], mesh.triangles[t, (j + 1) % 3]
-    # Those that are one segment of the outline exactly are not at a junction.
-    rings = shapely.get_rings(shapely.get_parts(region))
-    xy, ring = shapely.get_coordinates(rings, return_index=True)
-    same_ring = ring[1:] == ring[:-1]
-    loose = ~np.isin(_segment_keys(mesh.xy[head], mesh.xy[tail]),
-                     _segment_keys(xy[:-1][same_ring], xy[1:][same_ring]))  # fmt: skip
-    t, j, head, tail = t[loose], j[loose], head[loose], tail[loose]
+    other side have no neighbour, and none of them is a segment of the region's outline. None
+    if there is no such vertex."""
+    t, j, head, tail = _loose_edges(mesh, region)
     edges = shapely.linestrings(np.stack([mesh.xy[head], mesh.xy[tail]], axis=1))
     ends = np.unique(np.concatenate([head, tail]))
     slack = _TOLERANCE * float(np.ptp(mesh.xy, axis=0).max())
@@ -141,14 +156,37 @@ def _split_at_junctions(mesh: Mesh, region: BaseGeometry) -> np.ndarray:
     vertex = ends[point]
     on = (vertex != head[edge]) & (vertex != tail[edge])
     edge, vertex = edge[on], vertex[on]
-    corners = [np.delete(mesh.xy[mesh.triangles], t[np.unique(edge)], axis=0)]
-    for e in np.unique(edge):
-        a, b = mesh.xy[head[e]], mesh.xy[tail[e]]
-        apex = mesh.xy[mesh.triangles[t[e], (j[e] + 2) % 3]]
-        inside = mesh.xy[vertex[edge == e]]
-        chain = np.vstack([a, inside[np.argsort((inside - a) @ (b - a))], b])
-        corners.append(np.stack([chain[:-1], chain[1:], np.broadcast_to(apex, chain[1:].shape)], 1))
-    return np.concatenate(corners)
+    if not len(edge):
+        return None
+    # Each such edge a–b with vertices v1..vk along it becomes the chain a, v1, ..., vk, b, and
+    # its triangle the fan of the chain's links round the triangle's third vertex.
+    a, b = mesh.xy[head[edge]], mesh.xy[tail[edge]]
+    order = np.lexsort((((mesh.xy[vertex] - a) * (b - a)).sum(axis=1), edge))
+    edge, vertex = edge[order], vertex[order]
+    first = np.r_[True, edge[1:] != edge[:-1]]
+    last = np.r_[edge[1:] != edge[:-1], True]
+    links_from = np.where(first, head[edge], np.r_[-1, vertex[:-1]])
+    links_from = np.concatenate([links_from, vertex[last]])
+    links_to = np.concatenate([vertex, tail[edge[last]]])
+    owner = np.concatenate([edge, edge[last]])
+    apex = mesh.triangles[t[owner], (j[owner] + 2) % 3]
+    split = np.stack([mesh.xy[links_from], mesh.xy[links_to], mesh.xy[apex]], axis=1)
+    kept = np.delete(mesh.xy[mesh.triangles], t[np.unique(edge)], axis=0)
+    return np.concatenate([kept, split])
+
+
+def _loose_edges(mesh: Mesh, region: BaseGeometry) -> tuple[np.ndarray, ...]:
+    """The edges with no neighbour that are not one segment of the region's outline exactly (a
+    junction's, a crack's, or an outline segment split by a cut or spanning a dropped vertex):
+    their triangle, index in it, and end vertices."""
+    t, j = np.nonzero(mesh.across < 0)
+    head, tail = mesh.triangles[t, j], mesh.triangles[t, (j + 1) % 3]
+    rings = shapely.get_rings(shapely.get_parts(region))
+    xy, ring = shapely.get_coordinates(rings, return_index=True)
+    same_ring = ring[1:] == ring[:-1]
+    loose = ~np.isin(_segment_keys(mesh.xy[head], mesh.xy[tail]),
+                     _segment_keys(xy[:-1][same_ring], xy[1:][same_ring]))  # fmt: skip
+    return t[loose], j[loose], head[loose], tail[loose]
 
 
 def _segment_keys(a: np.ndarray, b: np.ndarray) -> np.ndarray:
