@@ -726,6 +726,19 @@ def test_a_vertex_inside_a_neighbours_edge_is_split_in():
     assert mesh_search._split_at_junctions(mended, region) is None
 
 
+def test_an_empty_region_and_separate_parts():
+    """A clearance can close every passage: the mesh of nothing has no triangles, and no point
+    lies in it. Two parts that do not touch have no path between them, and one within a part."""
+    empty = mesh_search.triangulate(shapely.Polygon())
+    assert len(empty.triangles) == 0
+    with pytest.raises(ValueError, match="must lie in the meshed region"):
+        mesh_search.shortest_path(empty, (0, 0), (1, 1))
+    parts = mesh_search.triangulate(shapely.box(0, 0, 1, 1).union(shapely.box(2, 2, 3, 3)))
+    assert mesh_search.shortest_path(parts, (0.5, 0.5), (2.5, 2.5)) is None
+    assert np.array_equal(mesh_search.shortest_path(parts, (0.2, 0.5), (0.7, 0.9)),
+                          [[0.2, 0.5], [0.7, 0.9]])  # fmt: skip
+
+
 def test_a_search_that_outgrows_its_first_arrays_gives_the_same_path(monkeypatch):
     """The search's node and heap arrays start with room for _FIRST_ROOM entries and double:
     from room for one entry they grow many times, to the same path."""

@@ -113,6 +113,7 @@ def triangulate(region: BaseGeometry) -> Mesh:
 
 def _pieces(region: BaseGeometry) -> np.ndarray:
     polygons = shapely.get_parts(region)
+    polygons = polygons[~shapely.is_empty(polygons)]
     k = math.ceil(math.sqrt(shapely.get_num_coordinates(region) / _PIECE_VERTICES))
     if k <= 1:
         return polygons
