@@ -38,6 +38,7 @@ from navopt.geometry.predicates import orient
 _TOLERANCE = 1e-12
 # Vertices a piece of the region is cut to before it is triangulated, and where the cuts fall.
 _PIECE_VERTICES = 2000
+_FEW_HOLES = 16
 # Rounds of splitting triangles at stray vertices before the whole region goes to GEOS.
 _REPAIRS = 3
 # Nodes the search has room for before its arrays double.
@@ -73,7 +74,8 @@ def triangulate(region: BaseGeometry) -> Mesh:
     """A triangulation of a polygonal region with no vertex added but where cut lines cross its
     outline, and the adjacency the search walks.
 
-    A region of more than _PIECE_VERTICES vertices is first cut along a grid into pieces (the
+    A region of more than _PIECE_VERTICES vertices and _FEW_HOLES holes is first cut along a grid
+    into pieces (the
     outline and the cut lines noded together, so neighbouring pieces share their vertices
     exactly); earcut triangulates each piece, as GEOS's constrained Delaunay triangulation grows
     with vertices times holes (27 s for a map of 18,672 obstacles) and is ten times slower per
@@ -115,8 +117,8 @@ def _pieces(region: BaseGeometry) -> np.ndarray:
     polygons = shapely.get_parts(region)
     polygons = polygons[~shapely.is_empty(polygons)]
     k = math.ceil(math.sqrt(shapely.get_num_coordinates(region) / _PIECE_VERTICES))
-    if k <= 1:
-        return polygons
+    if k <= 1 or shapely.get_num_interior_rings(polygons).sum() <= _FEW_HOLES:
+        return polygons  # cutting a spiky outline makes many pieces, and saves nothing here
     # Cut at irrational fractions of the extent, so that no cut runs along a pixel map's grid.
     x0, y0, x1, y1 = region.bounds
     at = (np.arange(1, k) + _CUT_OFFSET) / (k + 2 * _CUT_OFFSET)

@@ -177,14 +177,38 @@ def _region(
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
         blocked = shapely.union(shapely.difference(blocked, disc), obstacles)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
-    free = room.difference(blocked)
+    free = _minus(room, blocked)
     return _Region(obstacles, room, blocked, free, mesh_search.triangulate(free))
 
 
 @lru_cache(maxsize=4)
 def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
-    """The obstacles as one geometry: the same for every clearance asked of a map."""
-    return shapely.union_all(shapely.from_wkb(list(obstacles_wkb)))
+    """The obstacles as one geometry: the same for every clearance asked of a map (one valid
+    obstacle is its own union: GEOS takes 8 s to unite a spiky one of 99,000 vertices)."""
+    obstacles = shapely.from_wkb(list(obstacles_wkb))
+    if len(obstacles) == 1 and shapely.is_valid(obstacles[0]):
+        return obstacles[0]
+    return shapely.union_all(obstacles)
+
+
+def _minus(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
+    """The room less what blocks it. Where every blocked part lies inside the room, none with a
+    hole, that is the room with their outlines as its holes, if that is a valid polygon: GEOS's
+    overlay takes 10 s on one spiky polygon of 99,000 vertices to find the same."""
+    parts = shapely.get_parts(blocked)
+    parts = parts[~shapely.is_empty(parts)]
+    shapely.prepare(room)
+    if (
+        shapely.get_num_interior_rings(parts).any()
+        or not shapely.contains_properly(room, parts).all()
+    ):
+        return room.difference(blocked)
+    free = shapely.polygons(shapely.get_exterior_ring(room), holes=shapely.get_exterior_ring(parts))
+    # Parts that touch twice enclose a pocket, a part of its own: then the overlay splits it.
+    first, second = shapely.STRtree(parts).query(parts, predicate="intersects")
+    if (first != second).any() and not shapely.is_valid(free):
+        return room.difference(blocked)
+    return free
 
 
 def _shrunk_box(bounds: tuple[float, ...], clearance: float) -> BaseGeometry:
