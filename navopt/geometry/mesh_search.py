@@ -54,16 +54,17 @@ class Mesh:
     """A triangulation of a region: `xy` its vertices, `triangles` three vertex indices each,
     counterclockwise, `across[t, j]` the triangle beyond edge j (vertex j to vertex j + 1) or −1
     on the outline, `entry[t, j]` that edge's index in it, `bends` the vertices a shortest path
-    may bend at (the outline's convex ones, and those where it passes more than once), `fan_start`
-    and `fan` the triangles round each vertex, `part` each triangle's connected part (triangles
-    that share a vertex are connected, as the region's closure is there), `boxes` each one's
-    bounding box (x min, y min, x max, y max)."""
+    may bend at (the outline's convex ones, and `pinches`, where it passes more than once),
+    `fan_start` and `fan` the triangles round each vertex, `part` each triangle's connected
+    part (triangles that share a vertex are connected, as the region's closure is there),
+    `boxes` each one's bounding box (x min, y min, x max, y max)."""
 
     xy: np.ndarray
     triangles: np.ndarray
     across: np.ndarray
     entry: np.ndarray
     bends: np.ndarray
+    pinches: np.ndarray
     fan_start: np.ndarray
     fan: np.ndarray
     part: np.ndarray
@@ -245,7 +246,8 @@ def _mesh(corners: np.ndarray) -> Mesh:
                        (ab * ac).sum(axis=-1))  # fmt: skip
     free_angle = np.bincount(tri.ravel(), angle.ravel(), minlength=len(xy))
     outline = np.bincount(np.concatenate([head[across < 0], tail[across < 0]]), minlength=len(xy))
-    bends = (free_angle > np.pi * (1 + 1e-9)) | (outline > 2)
+    pinches = outline > 2
+    bends = (free_angle > np.pi * (1 + 1e-9)) | pinches
     by_vertex = np.argsort(tri.ravel(), kind="stable")
     fan = by_vertex // 3
     fan_start = np.searchsorted(tri.ravel()[by_vertex], np.arange(len(xy) + 1))
@@ -256,7 +258,7 @@ def _mesh(corners: np.ndarray) -> Mesh:
     part = connected_components(incidence, directed=False)[1][:n]
     corners = xy[tri]
     boxes = np.hstack([corners.min(axis=1), corners.max(axis=1)])
-    return Mesh(xy, tri, across, entry, bends, fan_start, fan, part, boxes)
+    return Mesh(xy, tri, across, entry, bends, pinches, fan_start, fan, part, boxes)
 
 
 def shortest_path(mesh: Mesh, start, goal) -> np.ndarray | None:
@@ -272,8 +274,9 @@ def shortest_path(mesh: Mesh, start, goal) -> np.ndarray | None:
     scale = float(np.ptp(mesh.xy, axis=0).max()) if len(mesh.xy) else 1.0
     pred = np.full(len(mesh.xy), -2, dtype=np.int64)
     found, root, bend = _search(
-        mesh.xy, mesh.triangles, mesh.across, mesh.entry, mesh.bends, mesh.fan_start, mesh.fan,
-        np.flatnonzero(start_in), goal_in, sx, sy, gx, gy, _TOLERANCE * scale, pred, _FIRST_ROOM,
+        mesh.xy, mesh.triangles, mesh.across, mesh.entry, mesh.bends, mesh.pinches,
+        mesh.fan_start, mesh.fan, np.flatnonzero(start_in), goal_in, sx, sy, gx, gy,
+        _TOLERANCE * scale, pred, _FIRST_ROOM,
     )  # fmt: skip
     if not found:
         return None
@@ -361,8 +364,8 @@ _FINAL, _BEND = -1, -2
 
 
 @numba.njit(cache=True)
-def _search(xy, tri, across, entry, bends, fan_start, fan, start_tris, goal_in, sx, sy, gx, gy,
-            tol, pred, first_room):  # fmt: skip
+def _search(xy, tri, across, entry, bends, pinches, fan_start, fan, start_tris, goal_in, sx, sy,
+            gx, gy, tol, pred, first_room):  # fmt: skip
     """A* over interval nodes. Returns whether the goal was reached, the last root before it
     (−1: the start) and the point the last leg bends at on an interval's end (nan if none);
     `pred` is filled with each root's own root (−1: the start).
@@ -421,13 +424,14 @@ def _search(xy, tri, across, entry, bends, fan_start, fan, start_tris, goal_in, 
             else:
                 q.push(f, np.inf, root, _FINAL, 0, 0.0, 0.0, 0.0, 0.0, g)
         else:
-            _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, gx, gy, tol,
-                    best)  # fmt: skip
+            _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches,
+                    gx, gy, tol, best)  # fmt: skip
     return False, -1, bend
 
 
 @numba.njit(cache=True)
-def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, gx, gy, tol, best):
+def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches, gx, gy,
+            tol, best):  # fmt: skip
     """Project the interval l–r, seen from o, through triangle t (entered by edge k, from its
     vertex a to b, so that a is on the left) onto its other edges, and queue the bends at the
     vertices o sees there that no successor has as its own end."""
@@ -468,9 +472,13 @@ def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, gx
         _push_bend(q, root, ox, oy, g, a, _LEFT, xy, gx, gy, best, tol)
     if right_is_b and not b_waits:
         _push_bend(q, root, ox, oy, g, b, _RIGHT, xy, gx, gy, best, tol)
-    if c_seen and not c_left_waits:
+    # A vertex inside the cone is a bend only where the outline passes it twice: a path goes
+    # straight on through it into the triangles beyond. Elsewhere a turn there is not taut
+    # (the successor on its other side turns there if one should), and opening it anyway made
+    # millions of nodes on a street grid.
+    if c_seen and pinches[c] and not c_left_waits:
         _push_bend(q, root, ox, oy, g, c, _LEFT, xy, gx, gy, best, tol)
-    if c_seen and not c_right_waits:
+    if c_seen and pinches[c] and not c_right_waits:
         _push_bend(q, root, ox, oy, g, c, _RIGHT, xy, gx, gy, best, tol)
 
 
