@@ -40,7 +40,7 @@ _TOLERANCE = 1e-12
 _PIECE_VERTICES = 2000
 _FEW_HOLES = 16
 # Rounds of splitting triangles at stray vertices before the whole region goes to GEOS.
-_REPAIRS = 3
+_REPAIRS = 1
 # Nodes the search has room for before its arrays double.
 _FIRST_ROOM = 1024
 _CUT_OFFSET = (math.sqrt(5) - 1) / 2
@@ -82,14 +82,14 @@ def triangulate(region: BaseGeometry) -> Mesh:
     with vertices times holes (27 s for a map of 18,672 obstacles) and is ten times slower per
     vertex. A piece whose triangles do not add up to its area is left to GEOS; triangles that do
     not meet edge to edge (earcut drops a vertex that lines up with its neighbours on one side
-    of an edge) are split until they do; a piece by a crack that remains goes to GEOS, and if
-    one still remains, the whole region does."""
+    of an edge) are split until they do. If a crack remains (where a piece's outline touches
+    itself earcut can overlap its triangles and leave a gap of the same area), every piece goes
+    to GEOS, and if one still remains, the whole region does."""
     pieces = _pieces(region)
-    by_earcut = np.ones(len(pieces), dtype=bool)
-    for _ in range(2):
-        triangles = [_triangles(p, use) for p, use in zip(pieces, by_earcut, strict=True)]
+    for by_earcut in (True, False):
+        triangles = [_triangles(piece, by_earcut) for piece in pieces]
         mesh = _mesh(np.concatenate([np.empty((0, 3, 2)), *triangles]))
-        for _ in range(_REPAIRS):
+        for _ in range(_REPAIRS if by_earcut else 0):
             if _outline_matches(mesh, region):
                 return mesh
             split = _split_at_junctions(mesh, region)
@@ -98,19 +98,6 @@ def triangulate(region: BaseGeometry) -> Mesh:
             mesh = _mesh(split)
         if _outline_matches(mesh, region):
             return mesh
-        # Earcut can overlap its own triangles where a piece's outline touches itself, so that
-        # they add up to its area and still leave a gap: those pieces go to GEOS.
-        t, j, head, tail = _loose_edges(mesh, region)
-        ends = mesh.xy[head], mesh.xy[tail]
-        outline = region.boundary
-        shapely.prepare(outline)
-        slack = _TOLERANCE * float(np.ptp(mesh.xy, axis=0).max())
-        along = [shapely.points(ends[0] + f * (ends[1] - ends[0])) for f in (1 / 3, 2 / 3)]
-        crack = ~(
-            shapely.dwithin(outline, along[0], slack) & shapely.dwithin(outline, along[1], slack)
-        )
-        cracks = shapely.linestrings(np.stack([ends[0][crack], ends[1][crack]], axis=1))
-        by_earcut[shapely.STRtree(pieces).query(cracks, predicate="intersects")[1]] = False
     return _mesh(_triangles(region, earcut=False))
 
 
