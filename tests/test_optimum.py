@@ -676,13 +676,14 @@ def test_the_triangulation_tiles_the_free_region(c):
 
 
 def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):
-    """A region cut into pieces of about 30 vertices, or not cut at all, gives the same optima
-    as the default cut, on the paper's maps and the depot."""
+    """A region cut into pieces of about 30 vertices (however few its holes), or not cut at all,
+    gives the same optima as the default cut, on the paper's maps and the depot."""
     from navopt.geometry import optimum
 
     cases = [(Scenario.load(SCENARIOS / f"{n}.json"), c) for n in sorted(BEFORE) for c in (0, 0.1)]
     cases += [(_depot(), 0.0), (_depot(), 0.1)]
     expected = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
+    monkeypatch.setattr(mesh_search, "_FEW_HOLES", 0)  # cut the paper's maps too
     for piece in (30, 10**9):
         optimum._solve.cache_clear()
         optimum._region.cache_clear()

@@ -4,10 +4,12 @@ Cui, Harabor and Grastien, "Compromise-free pathfinding on a navigation mesh", I
 A search node is a root (the start, or an outline vertex where the path bends) and an interval of
 a triangle edge that the root sees whole, with the triangle beyond it. Expanding a node projects
 the interval through that triangle onto its other edges; the root stays. The path bends only at
-a vertex the root sees, and then only round the obstacle there: the vertex opens as a new root
-for what lies on the far side of the line from the old root through it, in every triangle round
-it. Opening every triangle round a vertex, not only those reached edge to edge, lets a path pass
-where obstacles touch at a point. The f-value of a node, its root's distance plus the shortest
+a vertex at an end of the interval, and then only round the obstacle there (a taut path turns
+no further): the vertex opens as a new root for the sector between the line from the old root
+through it and the first outline edge on the turning side, in every triangle round it. Opening
+every triangle round a vertex, not only those reached edge to edge, and a vertex inside the cone
+where the outline passes it twice, lets a path go through points where obstacles touch. The
+f-value of a node, its root's distance plus the shortest
 distance from the root through the interval to the goal, never overestimates, and a node in the
 goal's triangle is a whole path of its f, so the first such node popped is a shortest path.
 A root reached again at no better distance is not expanded again.
@@ -36,14 +38,15 @@ from shapely.geometry.base import BaseGeometry
 from navopt.geometry.predicates import orient
 
 _TOLERANCE = 1e-12
-# Vertices a piece of the region is cut to before it is triangulated, and where the cuts fall.
+# A region of more holes than _FEW_HOLES is cut into pieces of about _PIECE_VERTICES vertices
+# before it is triangulated, at irrational fractions of its extent (_CUT_OFFSET).
 _PIECE_VERTICES = 2000
 _FEW_HOLES = 16
-# Rounds of splitting triangles at stray vertices before the whole region goes to GEOS.
+_CUT_OFFSET = (math.sqrt(5) - 1) / 2
+# Rounds of splitting earcut's triangles at stray vertices before the pieces go to GEOS.
 _REPAIRS = 1
 # Nodes the search has room for before its arrays double.
 _FIRST_ROOM = 1024
-_CUT_OFFSET = (math.sqrt(5) - 1) / 2
 # Slack of the angles that bound a bend's sector, in radians: generous, as a wider sector costs
 # only nodes.
 _ANGLE_SLACK = 1e-9
