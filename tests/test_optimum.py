@@ -673,6 +673,10 @@ def test_the_triangulation_tiles_the_free_region(c):
     for s in (Scenario.load(SCENARIOS / "env2.json"), _depot()):
         region = _region_of(s, c)
         assert_tiles_the_region(region.mesh, region.free)
+        # The pieces, cut or not, are the region: noding the depot's walls with the cut lines
+        # snaps some vertices, and then the region goes uncut.
+        pieces = mesh_search._pieces(region.free)
+        assert shapely.area(pieces).sum() == pytest.approx(region.free.area, rel=1e-9)
 
 
 def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):

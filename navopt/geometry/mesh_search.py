@@ -118,7 +118,12 @@ def _pieces(region: BaseGeometry) -> np.ndarray:
     noded = shapely.union_all(np.concatenate([shapely.get_rings(polygons), cuts]))
     faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(noded)))
     shapely.prepare(region)
-    return faces[shapely.contains(region, shapely.point_on_surface(faces))]
+    faces = faces[shapely.contains(region, shapely.point_on_surface(faces))]
+    # Noding can snap vertices that lie closer than rounding can tell (a pixel map's walls at
+    # multiples of 0.05): then the pieces are not the region, and it is triangulated uncut.
+    if not math.isclose(shapely.area(faces).sum(), region.area, rel_tol=1e-9):
+        return polygons
+    return faces
 
 
 def _triangles(polygon: BaseGeometry, earcut: bool = True) -> np.ndarray:
