@@ -106,7 +106,7 @@ def free_part(bounds, blocked: BaseGeometry, start, goal) -> BaseGeometry | None
     """The part of the free region (the bounds minus `blocked`) that holds `start`, or None if
     `goal` lies in another part: whether the goal can be reached at all, decided exactly."""
     a, b = shapely.points([start, goal])
-    for part in shapely.get_parts(shapely.box(*bounds).difference(blocked)):
+    for part in shapely.get_parts(free_region(shapely.box(*bounds), blocked)):
         if part.contains(a):
             return part if part.contains(b) else None
     return None
@@ -177,7 +177,7 @@ def _region(
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
         blocked = shapely.union(shapely.difference(blocked, disc), obstacles)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
-    free = _minus(room, blocked)
+    free = free_region(room, blocked)
     return _Region(obstacles, room, blocked, free, mesh_search.triangulate(free))
 
 
@@ -191,7 +191,7 @@ def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
     return shapely.union_all(obstacles)
 
 
-def _minus(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
+def free_region(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
     """The room less what blocks it. Where every blocked part lies inside the room, none with a
     hole, that is the room with their outlines as its holes, if that is a valid polygon: GEOS's
     overlay takes 10 s on one spiky polygon of 99,000 vertices to find the same."""

@@ -34,7 +34,13 @@ import shapely
 import skfmm
 from scipy.ndimage import label
 
-from navopt.geometry.optimum import QUAD_SEGS, NoPathError, free_part, optimal_length
+from navopt.geometry.optimum import (
+    QUAD_SEGS,
+    NoPathError,
+    free_part,
+    free_region,
+    optimal_length,
+)
 from navopt.geometry.overlay import union
 from navopt.geometry.raster import Raster
 from navopt.geometry.workspace import AX, AY, BX, BY
@@ -104,7 +110,9 @@ def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> flo
         if 2 * c >= min(xmax - xmin, ymax - ymin):
             return False
         room = shapely.box(xmin + c, ymin + c, xmax - c, ymax - c)
-        parts = shapely.get_parts(room.difference(shapely.buffer(blocked, c, quad_segs=QUAD_SEGS)))
+        parts = shapely.get_parts(
+            free_region(room, shapely.buffer(blocked, c, quad_segs=QUAD_SEGS))
+        )
         near = shapely.distance(parts[:, None], ends[None, :]) <= c
         return bool(near.all(axis=1).any())
 

@@ -21,7 +21,7 @@ import numpy as np
 import shapely
 
 from navopt import limits
-from navopt.geometry.optimum import INFLATION, QUAD_SEGS
+from navopt.geometry.optimum import INFLATION, QUAD_SEGS, free_region
 from navopt.scenario import Scenario
 from navopt.tuning.errors import TuningError
 
@@ -48,7 +48,7 @@ class FreeSpace:
             blocked = shapely.buffer(blocked, clearance * INFLATION, quad_segs=QUAD_SEGS)
         self.scenario = scenario
         self.clearance = clearance
-        self.parts = shapely.get_parts(room.difference(blocked))
+        self.parts = shapely.get_parts(free_region(room, blocked))
         self.tree = shapely.STRtree(self.parts)
 
     def part_of(self, points: np.ndarray) -> np.ndarray:
