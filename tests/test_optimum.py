@@ -692,6 +692,9 @@ def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):
         optimum._solve.cache_clear()
         optimum._region.cache_clear()
         monkeypatch.setattr(mesh_search, "_PIECE_VERTICES", piece)
+        if piece == 30:  # the paper's regions are cut, not left whole for their area
+            free = _region_of(cases[2][0], 0.0).free
+            assert len(mesh_search._pieces(free)) > len(shapely.get_parts(free))
         lengths = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
         assert lengths == pytest.approx(expected, abs=1e-9)
     region = _region_of(*cases[-1])

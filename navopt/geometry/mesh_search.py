@@ -79,15 +79,14 @@ def triangulate(region: BaseGeometry) -> Mesh:
     outline, and the adjacency the search walks.
 
     A region of more than _PIECE_VERTICES vertices and _FEW_HOLES holes is first cut along a grid
-    into pieces (the
-    outline and the cut lines noded together, so neighbouring pieces share their vertices
-    exactly); earcut triangulates each piece, as GEOS's constrained Delaunay triangulation grows
-    with vertices times holes (27 s for a map of 18,672 obstacles) and is ten times slower per
-    vertex. A piece whose triangles do not add up to its area is left to GEOS; triangles that do
-    not meet edge to edge (earcut drops a vertex that lines up with its neighbours on one side
-    of an edge) are split until they do. If a crack remains (where a piece's outline touches
-    itself earcut can overlap its triangles and leave a gap of the same area), every piece goes
-    to GEOS, and if one still remains, the whole region does."""
+    into pieces (the outline and the cut lines noded together, so neighbouring pieces share
+    their vertices exactly); earcut triangulates each piece, as GEOS's constrained Delaunay
+    triangulation grows with vertices times holes (27 s for a map of 18,672 obstacles) and is ten
+    times slower per vertex. A piece whose triangles do not add up to its area is left to GEOS;
+    triangles that do not meet edge to edge (earcut drops a vertex that lines up with its
+    neighbours on one side of an edge) are split until they do. If a crack remains (where a
+    piece's outline touches itself earcut can overlap its triangles and leave a gap of the same
+    area), every piece goes to GEOS, and if one still remains, the whole region does."""
     pieces = _pieces(region)
     for by_earcut in (True, False):
         triangles = [_triangles(piece, by_earcut) for piece in pieces]
@@ -133,7 +132,7 @@ def _triangles(polygon: BaseGeometry, earcut: bool = True) -> np.ndarray:
         xy = np.vstack(rings)
         ends = np.cumsum([len(ring) for ring in rings]).astype(np.uint32)
         corners = xy[mapbox_earcut.triangulate_float64(xy, ends).reshape(-1, 3)]
-        if math.isclose(_area(corners).sum(), polygon.area, rel_tol=1e-9, abs_tol=0.0):
+        if math.isclose(np.abs(_twice_area(corners)).sum() / 2, polygon.area, rel_tol=1e-9):
             return corners
     triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(polygon))
     return shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
@@ -196,9 +195,10 @@ def _segment_keys(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(ends).view(np.dtype((np.void, 32))).ravel()
 
 
-def _area(corners: np.ndarray) -> np.ndarray:
+def _twice_area(corners: np.ndarray) -> np.ndarray:
+    """Each triangle's area, doubled and signed: positive if its corners run counterclockwise."""
     u, w = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    return 0.5 * np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0])
+    return u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
 
 
 def _outline_matches(mesh: Mesh, region: BaseGeometry) -> bool:
@@ -210,8 +210,7 @@ def _outline_matches(mesh: Mesh, region: BaseGeometry) -> bool:
 
 
 def _mesh(corners: np.ndarray) -> Mesh:
-    u, w = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    turn = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    turn = _twice_area(corners)
     corners = np.where((turn < 0)[:, None, None], corners[:, ::-1], corners)[turn != 0]
     # Merge equal vertices: as complex numbers, the pairs sort in one dimension (+0.0 and -0.0
     # are equal, as they should be).
