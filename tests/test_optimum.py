@@ -804,3 +804,20 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     assert out["optimal_length_same_clearance"] is None and out["reference_clearance"] is None
     moved = against_optimum(s, np.array([s.start, (3.0, 2.5)]), 1.5, arrived=False)
     assert moved["reference_clearance"] is not None  # a real path that failed keeps its own
+
+
+def test_a_part_narrower_than_the_tolerance_is_left_out_of_the_mesh(monkeypatch):
+    """Float noise between a wall and the bounds (60.8 against 60.800000000000004) makes a part
+    with no width: it is left out, and earcut's triangles of the rest are kept, not redone by
+    GEOS for a crack that is not there."""
+    sliver = shapely.Polygon([(0, 60.8), (56.6, 60.8), (56.6, 60.800000000000004),
+                              (0, 60.800000000000004)])  # fmt: skip
+    rest = shapely.box(0, 0, 56.6, 60).difference(shapely.box(10, 10, 20, 20))
+    called = []
+    real = mesh_search._triangles
+    monkeypatch.setattr(
+        mesh_search, "_triangles", lambda p, earcut=True: called.append(earcut) or real(p, earcut)
+    )
+    mesh = mesh_search.triangulate(shapely.multipolygons([rest, sliver]))
+    assert all(called)  # earcut only
+    assert_tiles_the_region(mesh, rest)

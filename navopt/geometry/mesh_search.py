@@ -87,6 +87,7 @@ def triangulate(region: BaseGeometry) -> Mesh:
     neighbours on one side of an edge) are split until they do. If a crack remains (where a
     piece's outline touches itself earcut can overlap its triangles and leave a gap of the same
     area), every piece goes to GEOS, and if one still remains, the whole region does."""
+    region = _without_slivers(region)
     pieces = _pieces(region)
     for by_earcut in (True, False):
         triangles = [_triangles(piece, by_earcut) for piece in pieces]
@@ -101,6 +102,26 @@ def triangulate(region: BaseGeometry) -> Mesh:
         if _outline_matches(mesh, region):
             return mesh
     return _mesh(_triangles(region, earcut=False))
+
+
+def _without_slivers(region: BaseGeometry) -> BaseGeometry:
+    """The region less its parts narrower (2·area / perimeter) than the search's tolerance: float
+    noise between a wall and the bounds (60.8 against 60.800000000000004) leaves such a part,
+    whose triangles have no area, so that no mesh would match the region's outline."""
+    parts = shapely.get_parts(region)
+    parts = parts[~shapely.is_empty(parts)]
+    if not len(parts):
+        return region
+    slack = _slack(np.reshape(region.bounds, (2, 2)))
+    narrow = 2 * shapely.area(parts) <= shapely.length(parts) * slack
+    if not narrow.any():
+        return region
+    return shapely.multipolygons(parts[~narrow])
+
+
+def _slack(xy: np.ndarray) -> float:
+    """The search's tolerance in the units of a region spanning these points."""
+    return _TOLERANCE * float(np.ptp(xy, axis=0).max())
 
 
 def _pieces(region: BaseGeometry) -> np.ndarray:
@@ -147,7 +168,7 @@ def _split_at_junctions(mesh: Mesh, region: BaseGeometry) -> np.ndarray | None:
     t, j, head, tail = _loose_edges(mesh, region)
     edges = shapely.linestrings(np.stack([mesh.xy[head], mesh.xy[tail]], axis=1))
     ends = np.unique(np.concatenate([head, tail]))
-    slack = _TOLERANCE * float(np.ptp(mesh.xy, axis=0).max())
+    slack = _slack(mesh.xy)
     edge, point = shapely.STRtree(shapely.points(mesh.xy[ends])).query(
         edges, predicate="dwithin", distance=slack
     )
@@ -265,12 +286,11 @@ def shortest_path(mesh: Mesh, start, goal) -> np.ndarray | None:
         raise ValueError("start and goal must lie in the meshed region")
     if not np.isin(mesh.part[start_in], mesh.part[goal_in]).any():
         return None
-    scale = float(np.ptp(mesh.xy, axis=0).max()) if len(mesh.xy) else 1.0
     pred = np.full(len(mesh.xy), -2, dtype=np.int64)
     found, root, bend = _search(
         mesh.xy, mesh.triangles, mesh.across, mesh.entry, mesh.bends, mesh.pinches,
         mesh.fan_start, mesh.fan, np.flatnonzero(start_in), goal_in, sx, sy, gx, gy,
-        _TOLERANCE * scale, pred, _FIRST_ROOM,
+        _slack(mesh.xy), pred, _FIRST_ROOM,
     )  # fmt: skip
     if not found:
         return None
