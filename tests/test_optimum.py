@@ -806,6 +806,62 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     assert moved["reference_clearance"] is not None  # a real path that failed keeps its own
 
 
+def test_obstacles_grown_group_by_group_are_the_buffer_of_them_all():
+    """Buffering each group of obstacles that lie within twice the distance of each other on its
+    own gives GEOS's buffer of their union: on the depot, whose walls merge from 0.05 m."""
+    from navopt.geometry import optimum
+
+    s = _depot()
+    union = optimum._union(tuple(shapely.to_wkb(s.obstacles)))
+    for d in (0.02, 0.06, 0.3):
+        grown = optimum._grown(union, d)
+        whole = shapely.buffer(union, d, quad_segs=QUAD_SEGS)
+        assert shapely.is_valid(grown)
+        assert shapely.symmetric_difference(grown, whole).area < 1e-9 * whole.area
+
+
+def test_separate_obstacles_are_their_own_union():
+    """Valid obstacles that do not touch are united without GEOS's overlay, to the same region;
+    two that touch are united by it into one."""
+    from navopt.geometry import optimum
+
+    apart = [shapely.box(0, 0, 1, 1), shapely.box(2, 0, 3, 1), shapely.box(0, 2, 1, 3)]
+    united = optimum._union(tuple(shapely.to_wkb(apart)))
+    assert len(shapely.get_parts(united)) == 3 and united.equals(shapely.union_all(apart))
+    touching = [*apart, shapely.box(1, 0, 2, 1)]
+    assert len(shapely.get_parts(optimum._union(tuple(shapely.to_wkb(touching))))) == 2
+
+
+@st.composite
+def rooms_and_blocks(draw):
+    """A room and boxes on a coarse grid: some cross the room's outline, some are frames with
+    a hole, some touch each other or a frame, some lie inside a frame's hole."""
+    room = shapely.box(0, 0, 12, 12)
+    boxes = draw(st.lists(st.tuples(st.integers(-2, 12), st.integers(-2, 12),
+                                    st.integers(1, 5), st.integers(1, 5), st.booleans()),
+                          min_size=1, max_size=8))  # fmt: skip
+    shapes = []
+    for x, y, w, h, frame in boxes:
+        box = shapely.box(x, y, x + w, y + h)
+        if frame and w > 2 and h > 2:
+            box = box.difference(shapely.box(x + 1, y + 1, x + w - 1, y + h - 1))
+        shapes.append(box)
+    return room, shapely.union_all(shapes)
+
+
+@settings(max_examples=80, deadline=None)
+@given(rooms_and_blocks())
+def test_the_free_region_is_the_rooms_overlay_with_what_blocks_it(case):
+    """free_region builds from rings what GEOS's overlay of the room with the blocked parts
+    gives, wherever the parts lie: the same region, valid."""
+    from navopt.geometry.optimum import free_region
+
+    room, blocked = case
+    free = free_region(room, blocked)
+    assert shapely.is_valid(free)
+    assert shapely.symmetric_difference(free, room.difference(blocked)).area < 1e-9
+
+
 def test_a_part_narrower_than_the_tolerance_is_left_out_of_the_mesh(monkeypatch):
     """Float noise between a wall and the bounds (60.8 against 60.800000000000004) makes a part
     with no width: it is left out, and earcut's triangles of the rest are kept, not redone by

@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from shapely.geometry.base import BaseGeometry
 
 from navopt.geometry import mesh_search
@@ -166,16 +168,12 @@ def _region(
 ) -> _Region:
     obstacles = _union(obstacles_wkb)
     room = _shrunk_box(bounds, clearance)
-    blocked = (
-        shapely.buffer(obstacles, clearance * INFLATION, quad_segs=QUAD_SEGS)
-        if clearance > 0
-        else obstacles
-    )
+    blocked = _grown(obstacles, clearance * INFLATION) if clearance > 0 else obstacles
     if clearance > 0 and arrival > 0:
         # The arrival disc, circumscribed like the buffer (INFLATION), so that it holds the
         # true disc and a path that arrives within `arrival` lies in the free region.
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
-        blocked = shapely.union(shapely.difference(blocked, disc), obstacles)
+        blocked = _opened(blocked, obstacles, disc)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
     free = free_region(room, blocked)
     return _Region(obstacles, room, blocked, free, mesh_search.triangulate(free))
@@ -183,30 +181,80 @@ def _region(
 
 @lru_cache(maxsize=4)
 def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
-    """The obstacles as one geometry: the same for every clearance asked of a map (one valid
-    obstacle is its own union: GEOS takes 8 s to unite a spiky one of 99,000 vertices)."""
+    """The obstacles as one geometry: the same for every clearance asked of a map. Valid
+    obstacles that do not touch are their own union, as a map's importer leaves them: GEOS takes
+    8 s to unite one spiky polygon of 99,000 vertices, and 0.13 s for Willow Garage's 371
+    separate walls."""
     obstacles = shapely.from_wkb(list(obstacles_wkb))
-    if len(obstacles) == 1 and shapely.is_valid(obstacles[0]):
-        return obstacles[0]
+    obstacles = obstacles[~shapely.is_empty(obstacles)]
+    polygons = (shapely.get_type_id(obstacles) == 3).all() and shapely.is_valid(obstacles).all()
+    if len(obstacles) and polygons:
+        first, second = shapely.STRtree(obstacles).query(obstacles, predicate="intersects")
+        if (first == second).all():
+            return obstacles[0] if len(obstacles) == 1 else shapely.multipolygons(obstacles)
     return shapely.union_all(obstacles)
 
 
+def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
+    """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
+    each other on its own (GEOS buffers a multipolygon as one, 2.3 times slower on Willow
+    Garage's walls at 0.05 m than part by part)."""
+    parts = shapely.get_parts(obstacles)
+    first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
+    meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
+    groups = connected_components(meets, directed=False)[1]
+    order = np.argsort(groups, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(groups[order]) != 0])
+    together = [shapely.multipolygons(members) for members in np.split(parts[order], starts[1:])]
+    grown = shapely.get_parts(shapely.buffer(together, distance, quad_segs=QUAD_SEGS))
+    return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
+
+
+def _opened(blocked: BaseGeometry, obstacles: BaseGeometry, disc: BaseGeometry) -> BaseGeometry:
+    """What blocks a path that may waive its clearance inside `disc`: `blocked` less the disc,
+    but the obstacles there. Only the parts that meet the disc are cut (the obstacles lie
+    inside them), as GEOS's overlay on every part of a map costs 30 ms."""
+    parts = shapely.get_parts(blocked)
+    meets = shapely.intersects(parts, disc)
+    if not meets.any():
+        return blocked
+    inside = shapely.intersection(obstacles, disc)
+    cut = shapely.union(shapely.difference(shapely.union_all(parts[meets]), disc), inside)
+    kept = np.concatenate([parts[~meets], shapely.get_parts(cut)])
+    kept = kept[~shapely.is_empty(kept)]
+    return kept[0] if len(kept) == 1 else shapely.multipolygons(kept)
+
+
 def free_region(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
-    """The room less what blocks it. Where every blocked part lies inside the room, none with a
-    hole, that is the room with their outlines as its holes, if that is a valid polygon: GEOS's
-    overlay takes 10 s on one spiky polygon of 99,000 vertices to find the same."""
+    """The room less what blocks it. GEOS's overlay takes 10 s on one spiky polygon of 99,000
+    vertices, and grows with every part, so it is left only the parts that cross the room's
+    outline or have holes (a map's frame, whose hole is the whole map); the others, if none
+    touches another, become holes of the polygon of that result which holds them."""
     parts = shapely.get_parts(blocked)
     parts = parts[~shapely.is_empty(parts)]
     shapely.prepare(room)
-    if (
-        shapely.get_num_interior_rings(parts).any()
-        or not shapely.contains_properly(room, parts).all()
-    ):
+    simple = shapely.contains_properly(room, parts) & (shapely.get_num_interior_rings(parts) == 0)
+    if not simple.any():
         return room.difference(blocked)
-    free = shapely.polygons(shapely.get_exterior_ring(room), holes=shapely.get_exterior_ring(parts))
-    # Parts that touch twice enclose a pocket, a part of its own: then the overlay splits it.
-    first, second = shapely.STRtree(parts).query(parts, predicate="intersects")
-    if (first != second).any() and not shapely.is_valid(free):
+    base = room if simple.all() else room.difference(shapely.multipolygons(parts[~simple]))
+    # Parts that touch enclose a pocket, a part of its own, or touch the result's outline: then
+    # the overlay splits them. Only parts whose boxes meet can touch.
+    first, second = shapely.STRtree(parts).query(parts)
+    touching = (first != second).any()
+    shells = shapely.get_parts(base)
+    holder = shapely.STRtree(shells).query(
+        shapely.point_on_surface(parts[simple]), predicate="within"
+    )
+    if not np.array_equal(holder[0], np.arange(simple.sum())):
+        return room.difference(blocked)  # a part on no shell's inside: it must touch one
+    holes = [list(shapely.get_interior_ring(shell, range(shapely.get_num_interior_rings(shell))))
+             for shell in shells]  # fmt: skip
+    for part, shell in zip(parts[simple][holder[0]], holder[1], strict=True):
+        holes[shell].append(shapely.get_exterior_ring(part))
+    polygons = [shapely.polygons(shapely.get_exterior_ring(shell), holes=hole or None)
+                for shell, hole in zip(shells, holes, strict=True)]  # fmt: skip
+    free = polygons[0] if len(polygons) == 1 else shapely.multipolygons(polygons)
+    if touching and not shapely.is_valid(free):
         return room.difference(blocked)
     return free
 
