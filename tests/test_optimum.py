@@ -672,7 +672,7 @@ def test_the_triangulation_tiles_the_free_region(c):
     thick, so collinear vertices and touching cells everywhere)."""
     for s in (Scenario.load(SCENARIOS / "env2.json"), _depot()):
         region = _region_of(s, c)
-        assert_tiles_the_region(region.mesh, region.free)
+        assert_tiles_the_region(mesh_search.triangulate(region.free), region.free)
         # The pieces, cut or not, are the region: noding the depot's walls with the cut lines
         # snaps some vertices, and then the region goes uncut.
         pieces = mesh_search._pieces(region.free)
@@ -698,7 +698,7 @@ def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):
         lengths = [shortest_path(s, c, arrival=s.tolerance).length for s, c in cases]
         assert lengths == pytest.approx(expected, abs=1e-9)
     region = _region_of(*cases[-1])
-    assert_tiles_the_region(region.mesh, region.free)
+    assert_tiles_the_region(mesh_search.triangulate(region.free), region.free)
 
 
 def test_pieces_that_do_not_meet_edge_to_edge_are_triangulated_whole(monkeypatch):
@@ -751,7 +751,7 @@ def test_a_search_that_outgrows_its_first_arrays_gives_the_same_path(monkeypatch
     """The search's node and heap arrays start with room for _FIRST_ROOM entries and double:
     from room for one entry they grow many times, to the same path."""
     s = Scenario.load(SCENARIOS / "maze.json")
-    mesh = _region_of(s, 0.1).mesh
+    mesh = mesh_search.triangulate(_region_of(s, 0.1).free)
     roomy = mesh_search.shortest_path(mesh, s.start, s.goal)
     monkeypatch.setattr(mesh_search, "_FIRST_ROOM", 1)
     assert np.array_equal(mesh_search.shortest_path(mesh, s.start, s.goal), roomy)
@@ -783,7 +783,7 @@ def test_pixel_maps_match_the_unpruned_graph(s):
     cells touch: the triangulation tiles the free region and the optimum is the unpruned
     graph's."""
     region = _region_of(s, 0.0)
-    assert_tiles_the_region(region.mesh, region.free)
+    assert_tiles_the_region(region.searched, region.free)
     assert_matches_the_unpruned_graph(s)
 
 
@@ -804,6 +804,108 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     assert out["optimal_length_same_clearance"] is None and out["reference_clearance"] is None
     moved = against_optimum(s, np.array([s.start, (3.0, 2.5)]), 1.5, arrived=False)
     assert moved["reference_clearance"] is not None  # a real path that failed keeps its own
+
+
+def _full_length(region, start, goal) -> float | None:
+    """The optimum of a region's full outline, searched on its own triangulation (no arcs left
+    out): what navopt.geometry.arcs must give."""
+    path = mesh_search.shortest_path(mesh_search.triangulate(region.free), start, goal)
+    return None if path is None else float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
+def _free_points(region, rng, count):
+    x0, y0, x1, y1 = region.free.bounds
+    points = rng.uniform((x0, y0), (x1, y1), size=(20 * count, 2))
+    inside = shapely.contains_xy(region.free, points[:, 0], points[:, 1])
+    return [tuple(p) for p in points[inside][:count]]
+
+
+@pytest.mark.parametrize("c", [0.05, 0.1, 0.3])
+def test_the_coarse_outline_holds_the_region_and_gives_its_optima(c):
+    """With most of each buffered corner's vertices left out, the outline is valid, holds the
+    free region and has far fewer vertices; its search, with the arcs put back where the path
+    needs them, gives the full outline's optima from random starts to random goals."""
+    from navopt.geometry import arcs
+
+    rng = np.random.default_rng(7)
+    for s in [Scenario.load(SCENARIOS / f"{n}.json") for n in ("env1", "env2", "maze")] + [
+        _depot()
+    ]:
+        region = _region_of(s, c)
+        searched = region.searched
+        assert isinstance(searched, arcs.CoarseArcs)
+        coarse = searched._outline(np.zeros(searched._chunks, dtype=bool))
+        assert shapely.is_valid(coarse) and coarse.covers(region.free)
+        assert shapely.get_num_coordinates(coarse) < 0.5 * shapely.get_num_coordinates(region.free)
+        points = _free_points(region, rng, 8)
+        for start, goal in zip(points[::2], points[1::2], strict=True):
+            path = searched.shortest_path(start, goal)
+            expected = _full_length(region, start, goal)
+            if expected is None:
+                assert path is None
+            else:
+                length = np.hypot(*np.diff(path, axis=0).T).sum()
+                assert length == pytest.approx(expected, abs=1e-9)
+
+
+def test_arcs_come_back_where_the_coarse_path_cuts_them():
+    """Round the maze's corners the coarse outline's own optimum is shorter than the true one (it
+    cuts the chords), so the search must put arcs back, and then gives the true length; with a
+    guide (the optimum without clearance) it needs fewer rounds."""
+    s = Scenario.load(SCENARIOS / "maze.json")
+    region = _region_of(s, 0.3)
+    searched = region.searched
+    nothing_back = np.zeros(searched._chunks, dtype=bool)
+    cut = mesh_search.shortest_path(searched._mesh(nothing_back), s.start, s.goal)
+    expected = _full_length(region, s.start, s.goal)
+    assert np.hypot(*np.diff(cut, axis=0).T).sum() < expected - 1e-6
+    for guide in (None, shortest_path(s, 0.0).points):
+        path = searched.shortest_path(s.start, s.goal, guide)
+        assert np.hypot(*np.diff(path, axis=0).T).sum() == pytest.approx(expected, abs=1e-9)
+
+
+def test_the_coarse_search_falls_back_to_the_full_outline(monkeypatch):
+    """If the coarse outline is not valid, or the rounds run out, the full outline is searched:
+    the same optimum either way."""
+    s = Scenario.load(SCENARIOS / "maze.json")
+    expected = _full_length(_region_of(s, 0.3), s.start, s.goal)
+    from navopt.geometry import arcs, optimum
+
+    for patch in ((arcs, "_ROUNDS", 0), (arcs.CoarseArcs, "_valid", lambda self: False)):
+        optimum._region.cache_clear()
+        with monkeypatch.context() as m:
+            m.setattr(*patch)
+            searched = _region_of(s, 0.3).searched
+            path = searched.shortest_path(s.start, s.goal)
+            assert np.hypot(*np.diff(path, axis=0).T).sum() == pytest.approx(expected, abs=1e-9)
+            assert searched._full is not None  # it was the full outline's mesh
+    optimum._region.cache_clear()
+
+
+def test_a_query_does_not_depend_on_the_queries_before():
+    """Each query starts from the coarse outline, whatever arcs earlier ones put back: the same
+    query gives the same path, to the bit, before and after others (a pool's workers see other
+    queries than one process does)."""
+    from navopt.geometry import optimum
+
+    s = Scenario.load(SCENARIOS / "maze.json")
+    region = _region_of(s, 0.1)
+    first = region.searched.shortest_path(s.start, s.goal)
+    points = _free_points(region, np.random.default_rng(3), 10)
+    for start, goal in zip(points[::2], points[1::2], strict=True):
+        region.searched.shortest_path(start, goal)
+    assert np.array_equal(region.searched.shortest_path(s.start, s.goal), first)
+    optimum._region.cache_clear()
+
+
+def test_a_goal_in_sight_needs_no_mesh(monkeypatch):
+    """A path's last point near the goal (the gap `against_optimum` measures) sees it: the
+    straight segment is the answer, and nothing is triangulated for it."""
+    s = Scenario.load(SCENARIOS / "env2.json")
+    region = _region_of(s, 0.1)
+    near = (s.goal[0] - 0.2, s.goal[1] - 0.1)
+    monkeypatch.setattr(mesh_search, "triangulate", lambda region: pytest.fail("triangulated"))
+    assert np.array_equal(region.searched.shortest_path(near, s.goal), [near, s.goal])
 
 
 def test_obstacles_grown_group_by_group_are_the_buffer_of_them_all():

@@ -13,7 +13,9 @@ outline, not just its vertices, keeps at least c from the obstacle. GEOS splits 
 round(angle / quantum) equal chords (quantum = π / (2·QUAD_SEGS)), so one chord can span up to 1.5
 quanta, not 1; a chord spanning φ dips to r·cos(φ / 2), hence
 INFLATION = 1 / cos(3π / (8·QUAD_SEGS)). The optimum then exceeds the true one, which follows
-circular arcs, by at most what the 0.27 % larger radius adds.
+circular arcs, by at most what the 0.27 % larger radius adds. Those arcs are most of the buffered
+region's vertices; navopt.geometry.arcs searches it with most of them left out first, guided by
+the optimum at clearance 0, and gives the same optimum.
 
 Start and goal must lie in that free region: one closer than c to an obstacle (or within the
 buffer's 0.27 % overshoot) or to a wall raises `ValueError` rather than silently leaving the start
@@ -35,7 +37,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from shapely.geometry.base import BaseGeometry
 
-from navopt.geometry import mesh_search
+from navopt.geometry import arcs, mesh_search
 
 if TYPE_CHECKING:  # the scenario is built above the geometry; only its type is named here
     from navopt.scenario import Scenario
@@ -130,7 +132,7 @@ def _solve(
     region = _region(bounds, goal, obstacles_wkb, clearance, arrival)
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, region, clearance)
-    path = mesh_search.shortest_path(region.mesh, start, goal)
+    path = region.shortest_path(start, goal, _guide(bounds, start, goal, obstacles_wkb, clearance))
     if path is None:
         raise NoPathError(
             f"no path from start {start} to goal {goal} keeps clearance {clearance} "
@@ -146,16 +148,34 @@ def _solve(
     )
 
 
+def _guide(bounds, start, goal, obstacles_wkb, clearance) -> np.ndarray | None:
+    """Above clearance 0, the optimum without it: the search at c follows it closely
+    (navopt.geometry.arcs). None at clearance 0, or where there is none."""
+    if clearance == 0:
+        return None
+    try:
+        return _solve(bounds, start, goal, obstacles_wkb, 0.0, 0.0).points
+    except NoPathError:
+        return None  # then there is none with clearance either, as the search finds at once
+
+
 @dataclass(frozen=True)
 class _Region:
-    """The free region of one clearance and its triangulation: what every start shares
-    (against_optimum asks from the scenario's start and from a path's last point)."""
+    """The free region of one clearance and what searches it: what every start shares
+    (against_optimum asks from the scenario's start and from a path's last point). At clearance
+    0 that is its triangulation; above, the coarse outline of navopt.geometry.arcs, as the
+    buffer's arcs would multiply the mesh's vertices by nine and the search's nodes by twenty."""
 
     obstacles: BaseGeometry
     room: BaseGeometry
     blocked: BaseGeometry
     free: BaseGeometry
-    mesh: mesh_search.Mesh
+    searched: mesh_search.Mesh | arcs.CoarseArcs
+
+    def shortest_path(self, start, goal, guide: np.ndarray | None) -> np.ndarray | None:
+        if isinstance(self.searched, arcs.CoarseArcs):
+            return self.searched.shortest_path(start, goal, guide)
+        return mesh_search.shortest_path(self.searched, start, goal)
 
 
 @lru_cache(maxsize=16)
@@ -176,7 +196,11 @@ def _region(
         blocked = _opened(blocked, obstacles, disc)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
     free = free_region(room, blocked)
-    return _Region(obstacles, room, blocked, free, mesh_search.triangulate(free))
+    if clearance == 0:
+        return _Region(obstacles, room, blocked, free, mesh_search.triangulate(free))
+    radius = clearance * INFLATION
+    chord = 2 * radius * math.sin(3 * math.pi / (8 * QUAD_SEGS)) * (1 + 1e-6)
+    return _Region(obstacles, room, blocked, free, arcs.CoarseArcs(free, radius, chord))
 
 
 @lru_cache(maxsize=4)
