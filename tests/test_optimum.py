@@ -979,3 +979,14 @@ def test_a_part_narrower_than_the_tolerance_is_left_out_of_the_mesh(monkeypatch)
     mesh = mesh_search.triangulate(shapely.multipolygons([rest, sliver]))
     assert all(called)  # earcut only
     assert_tiles_the_region(mesh, rest)
+
+
+def test_a_clearance_that_closes_every_passage_leaves_nothing_to_coarsen():
+    """The free region of a clearance wider than every passage is empty: it has no arcs, and no
+    point lies in it."""
+    from navopt.geometry import arcs
+
+    nothing = arcs.CoarseArcs(shapely.Polygon(), 0.1, 0.01)
+    assert nothing._chunks == 0
+    with pytest.raises(ValueError, match="must lie in the meshed region"):
+        nothing.shortest_path((0, 0), (1, 1))

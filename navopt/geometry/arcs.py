@@ -145,7 +145,7 @@ def _rings(free: BaseGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     parts = parts[~shapely.is_empty(parts)]
     part_of_ring = np.repeat(np.arange(len(parts)), shapely.get_num_interior_rings(parts) + 1)
     xy, ring = shapely.get_coordinates(shapely.get_rings(parts), return_index=True)
-    closing = np.r_[ring[1:] != ring[:-1], True]
+    closing = np.r_[ring[1:] != ring[:-1], True][: len(ring)]  # none for an empty region
     return xy[~closing], ring[~closing], part_of_ring
 
 
@@ -155,6 +155,8 @@ def _coarse(xy: np.ndarray, ring: np.ndarray, chord: float) -> tuple[np.ndarray,
     side between two chords of an arc; of each run of such vertices one in _KEEP_EVERY stays. A
     chunk is a run of left-out vertices between two kept ones."""
     n = len(xy)
+    if not n:  # a clearance that closes every passage leaves no region
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
     first = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
     size = np.diff(np.r_[first, n])
     begin, count = np.repeat(first, size), np.repeat(size, size)
