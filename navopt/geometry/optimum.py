@@ -250,35 +250,21 @@ def _opened(blocked: BaseGeometry, obstacles: BaseGeometry, disc: BaseGeometry) 
 
 
 def free_region(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
-    """The room less what blocks it. GEOS's overlay takes 10 s on one spiky polygon of 99,000
-    vertices, and grows with every part, so it is left only the parts that cross the room's
-    outline or have holes (a map's frame, whose hole is the whole map); the others, if none
-    touches another, become holes of the polygon of that result which holds them."""
+    """The room less what blocks it. Where every blocked part lies inside the room, none with a
+    hole, that is the room with their outlines as its holes, if that is a valid polygon: GEOS's
+    overlay takes 10 s on one spiky polygon of 99,000 vertices to find the same."""
     parts = shapely.get_parts(blocked)
     parts = parts[~shapely.is_empty(parts)]
     shapely.prepare(room)
-    simple = shapely.contains_properly(room, parts) & (shapely.get_num_interior_rings(parts) == 0)
-    if not simple.any():
+    if (
+        shapely.get_num_interior_rings(parts).any()
+        or not shapely.contains_properly(room, parts).all()
+    ):
         return room.difference(blocked)
-    base = room if simple.all() else room.difference(shapely.multipolygons(parts[~simple]))
-    # Parts that touch enclose a pocket, a part of its own, or touch the result's outline: then
-    # the overlay splits them. Only parts whose boxes meet can touch.
-    first, second = shapely.STRtree(parts).query(parts)
-    touching = (first != second).any()
-    shells = shapely.get_parts(base)
-    holder = shapely.STRtree(shells).query(
-        shapely.point_on_surface(parts[simple]), predicate="within"
-    )
-    if not np.array_equal(holder[0], np.arange(simple.sum())):
-        return room.difference(blocked)  # a part on no shell's inside: it must touch one
-    holes = [list(shapely.get_interior_ring(shell, range(shapely.get_num_interior_rings(shell))))
-             for shell in shells]  # fmt: skip
-    for part, shell in zip(parts[simple][holder[0]], holder[1], strict=True):
-        holes[shell].append(shapely.get_exterior_ring(part))
-    polygons = [shapely.polygons(shapely.get_exterior_ring(shell), holes=hole or None)
-                for shell, hole in zip(shells, holes, strict=True)]  # fmt: skip
-    free = polygons[0] if len(polygons) == 1 else shapely.multipolygons(polygons)
-    if touching and not shapely.is_valid(free):
+    free = shapely.polygons(shapely.get_exterior_ring(room), holes=shapely.get_exterior_ring(parts))
+    # Parts that touch twice enclose a pocket, a part of its own: then the overlay splits it.
+    first, second = shapely.STRtree(parts).query(parts, predicate="intersects")
+    if (first != second).any() and not shapely.is_valid(free):
         return room.difference(blocked)
     return free
 
