@@ -42,6 +42,8 @@ _TOLERANCE = 1e-12
 # before it is triangulated, at irrational fractions of its extent (_CUT_OFFSET).
 _PIECE_VERTICES = 2000
 _FEW_HOLES = 16
+# Pieces of at most so many vertices, and no hole, are triangulated together.
+_SMALL_PIECE = 64
 _CUT_OFFSET = (math.sqrt(5) - 1) / 2
 # Rounds of splitting earcut's triangles at stray vertices before the pieces go to GEOS.
 _REPAIRS = 1
@@ -89,8 +91,15 @@ def triangulate(region: BaseGeometry) -> Mesh:
     area), every piece goes to GEOS, and if one still remains, the whole region does."""
     region = _without_slivers(region)
     pieces = _pieces(region)
+    # Small pieces without holes (a pixel map's pockets, a cut's slivers) go to GEOS at once: a
+    # call each costs more than their triangles.
+    small = (shapely.get_num_coordinates(pieces) <= _SMALL_PIECE) & (
+        shapely.get_num_interior_rings(pieces) == 0
+    )
+    together = [shapely.multipolygons(pieces[small])] if small.any() else []
     for by_earcut in (True, False):
-        triangles = [_triangles(piece, by_earcut) for piece in pieces]
+        triangles = [_triangles(piece, by_earcut) for piece in pieces[~small]]
+        triangles += [_triangles(pockets, earcut=False) for pockets in together]
         mesh = _mesh(np.concatenate([np.empty((0, 3, 2)), *triangles]))
         for _ in range(_REPAIRS if by_earcut else 0):
             if _outline_matches(mesh, region):
