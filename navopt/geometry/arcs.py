@@ -30,8 +30,11 @@ _KEEP_EVERY = 8
 _ROUNDS = 6
 # How much farther from the path each round puts vertices back.
 _WIDEN = 4
-# How much farther than the first round's reach from the guide they come back before the first.
+# How far from the guide the arcs come back before the first round: this many times the first
+# round's reach, or this share of the map's extent if more (on a grid of shelves, paths through
+# rows of corners nearly tie, and which row wins turns on the arcs of all of them).
 _GUIDE_REACH = 4
+_GUIDE_SHARE = 0.01
 # Meshes of the coarse outline kept per region (each query starts from the coarsest).
 _MESHES = 8
 
@@ -43,6 +46,8 @@ class CoarseArcs:
     def __init__(self, free: BaseGeometry, radius: float, chord: float):
         self.free = free
         self.reach = 16 * radius  # how near the path an arc first gets its vertices back
+        x0, y0, x1, y1 = free.bounds if not free.is_empty else (0.0,) * 4
+        self.guide_reach = max(_GUIDE_REACH * self.reach, _GUIDE_SHARE * max(x1 - x0, y1 - y0))
         self._meshes: dict[bytes, mesh_search.Mesh] = {}
         self._full: mesh_search.Mesh | None = None
         xy, ring, self._part_of_ring = _rings(free)
@@ -62,9 +67,9 @@ class CoarseArcs:
         self._coarse_valid: bool | None = None
 
     def shortest_path(self, start, goal, guide: np.ndarray | None = None) -> np.ndarray | None:
-        """As mesh_search.shortest_path on the full outline. The arcs within _GUIDE_REACH·reach
-        of `guide` (a polyline: the optimum without clearance, which the path follows closely)
-        get their vertices back first. Each query starts from the coarse outline, so its result
+        """As mesh_search.shortest_path on the full outline. The arcs within guide_reach of
+        `guide` (a polyline: the optimum without clearance, which the path follows closely) get
+        their vertices back first. Each query starts from the coarse outline, so its result
         does not depend on what was asked before."""
         straight = np.array([start, goal], dtype=float)
         if shapely.covers(self.free, shapely.linestrings(straight)):
@@ -73,7 +78,7 @@ class CoarseArcs:
             return mesh_search.shortest_path(self._full_mesh(), start, goal)
         back = np.zeros(self._chunks, dtype=bool)
         if guide is not None and len(guide) > 1:
-            back[self._near(guide, _GUIDE_REACH * self.reach)] = True
+            back[self._near(guide, self.guide_reach)] = True
         for round_ in range(_ROUNDS):
             path = mesh_search.shortest_path(self._mesh(back), start, goal)
             if path is None:
