@@ -922,6 +922,26 @@ def test_obstacles_grown_group_by_group_are_the_buffer_of_them_all():
         assert shapely.symmetric_difference(grown, whole).area < 1e-9 * whole.area
 
 
+def test_a_wall_with_pockets_grows_as_geos_buffers_it():
+    """A polygon with holes (a pixel map's wall round pockets) grown by its shell and shrunk by
+    its holes is GEOS's buffer of it: the same region and vertices, for a distance below half a
+    pixel (where GEOS is slowest), above it, and one that closes the smallest pocket."""
+    from navopt.geometry import optimum
+
+    wall = shapely.box(0, 0, 6, 4)
+    pockets = [
+        shapely.box(x, 1, x + w, 1 + h) for x, w, h in ((0.5, 0.1, 0.1), (1, 2, 2), (4, 1.5, 0.5))
+    ]
+    wall = wall.difference(shapely.union_all(pockets))
+    for d in (0.02, 0.07, 0.3):
+        grown = optimum._dilated(wall, d)
+        whole = shapely.buffer(wall, d, quad_segs=QUAD_SEGS)
+        assert shapely.is_valid(grown)
+        assert shapely.get_num_interior_rings(grown) == shapely.get_num_interior_rings(whole)
+        assert shapely.get_num_coordinates(grown) == shapely.get_num_coordinates(whole)
+        assert shapely.symmetric_difference(grown, whole).area < 1e-12
+
+
 def test_separate_obstacles_are_their_own_union():
     """Valid obstacles that do not touch are united without GEOS's overlay, to the same region;
     two that touch are united by it into one."""
