@@ -45,7 +45,7 @@ class CoarseArcs:
 
     def __init__(self, free: BaseGeometry, radius: float, chord: float):
         self.free = free
-        self.reach = 16 * radius  # how near the path an arc first gets its vertices back
+        self.reach = 4 * radius  # how near the path an arc first gets its vertices back
         x0, y0, x1, y1 = free.bounds if not free.is_empty else (0.0,) * 4
         self.guide_reach = max(_GUIDE_REACH * self.reach, _GUIDE_SHARE * max(x1 - x0, y1 - y0))
         self._meshes: dict[bytes, mesh_search.Mesh] = {}
