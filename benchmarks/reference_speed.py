@@ -6,17 +6,21 @@ faster search can be checked to give the same optima.
     python benchmarks/reference_speed.py --save before.json     # record the lengths
     python benchmarks/reference_speed.py --check before.json    # exit 1 unless equal to 1e-9
     python benchmarks/reference_speed.py --plan ompl-rrtconnect --scenario wh.json [--budget N]
+    python benchmarks/reference_speed.py --plan ompl-rrtconnect --fresh   # as `navopt plan` runs
 
 With --plan, each scenario is planned once instead (`navopt.planners.plan`, seed 0, navopt's
 default budget or --budget iterations) and the plan's time is printed beside the CPU and wall
 time of judging it cold: the metrics and the four reference searches `navopt plan` runs (at
 clearance 0 and at the path's own, from the start and from the path's end), caches emptied
-first.
+first; with --fresh each scenario in a new process, as `navopt plan` runs it, where both also
+load their compiled kernels.
 
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
 emptied first, so each time (wall and CPU) is one cold call: the free region (GEOS), its
-triangulation and the mesh search (navopt.geometry.mesh_search), the last two also apart.
+triangulation and the mesh search (navopt.geometry.mesh_search), the last two also apart. At
+c > 0 that call also finds the optimum at clearance 0, which guides the search on the coarse
+outline (navopt.geometry.arcs), and "triangles" counts every triangulation of that outline.
 The depot pairs are benchmarks/real_maps.py's (navigation2's
 depot, seed 0).
 """
@@ -27,7 +31,9 @@ import argparse
 import json
 import math
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -92,9 +98,16 @@ def main() -> None:
     parser.add_argument("--check", type=Path, help="compare the lengths with this file")
     parser.add_argument("--plan", help="time a plan of this planner and its judging instead")
     parser.add_argument("--budget", type=int, help="--plan's iterations (default: navopt's)")
+    parser.add_argument(
+        "--fresh", action="store_true", help="--plan each scenario in a new process"
+    )
+    parser.add_argument("--judge-one", type=Path, help=argparse.SUPPRESS)  # --fresh's child
     args = parser.parse_args()
+    if args.judge_one:
+        print(json.dumps(_judged(Scenario.load(args.judge_one), args.plan, args.budget)))
+        return
     if args.plan:
-        plans_and_references(scenarios(args.scenario), args.plan, args.budget)
+        plans_and_references(scenarios(args.scenario), args.plan, args.budget, args.fresh)
         return
     clearances = [float(c) for c in args.clearances.split(",")]
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
@@ -125,14 +138,37 @@ def main() -> None:
         sys.exit(1 if differ else 0)
 
 
-def plans_and_references(found: list[Scenario], planner: str, iterations: int | None) -> None:
+def plans_and_references(
+    found: list[Scenario], planner: str, iterations: int | None, fresh: bool
+) -> None:
     """Each scenario's plan time beside the cold cost of judging it (`plan` from the moment its
-    planner returns: the metrics and the reference searches, their caches emptied first)."""
+    planner returns: the metrics and the reference searches, their caches emptied first). With
+    `fresh`, each scenario runs in a new process, as `navopt plan` does: the plan and the
+    judging then also load their compiled kernels, and the planner its own state."""
+    shown_budget = "navopt's default budget" if iterations is None else f"{iterations} iterations"
+    where = "a new process each" if fresh else "one process"
+    print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {shown_budget}, {where}")
+    for scenario in found:
+        if fresh:
+            with tempfile.TemporaryDirectory() as folder:
+                path = Path(folder) / "scenario.json"
+                path.write_text(json.dumps(scenario.to_dict()))
+                command = [sys.executable, __file__, "--plan", planner, "--judge-one", str(path)]
+                command += [] if iterations is None else ["--budget", str(iterations)]
+                done = subprocess.run(command, capture_output=True, text=True, check=True)
+                figures = json.loads(done.stdout.splitlines()[-1])
+        else:
+            figures = _judged(scenario, planner, iterations)
+        ratio = figures["ratio"]
+        shown = "not reached" if ratio is None else f"ratio {ratio:.3f}"
+        print(f"{scenario.name:>12}  plan {figures['plan']:7.3f} s wall  judging"
+              f" {figures['cpu']:7.3f} s CPU {figures['wall']:7.3f} s wall  ({shown})")  # fmt: skip
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+def _judged(scenario: Scenario, planner: str, iterations: int | None) -> dict:
     from navopt.planners import Budget, plan  # noqa: PLC0415
 
-    budget = None if iterations is None else Budget(iterations)
-    shown_budget = "navopt's default budget" if budget is None else f"{iterations} iterations"
-    print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {shown_budget}")
     marks: list[float] = []
 
     def judging():
@@ -141,14 +177,11 @@ def plans_and_references(found: list[Scenario], planner: str, iterations: int | 
         optimum._union.cache_clear()
         marks[:] = time.perf_counter(), time.process_time()
 
-    for scenario in found:
-        planned = plan(scenario, planner, seed=0, budget=budget, comparing=judging)
-        wall, cpu = time.perf_counter() - marks[0], time.process_time() - marks[1]
-        ratio = planned.reference["length_ratio_same_clearance"]
-        shown = "not reached" if ratio is None else f"ratio {ratio:.3f}"
-        print(f"{scenario.name:>12}  plan {planned.time_s:7.3f} s wall  judging {cpu:7.3f} s CPU"
-              f" {wall:7.3f} s wall  ({shown})")  # fmt: skip
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+    budget = None if iterations is None else Budget(iterations)
+    planned = plan(scenario, planner, seed=0, budget=budget, comparing=judging)
+    wall, cpu = time.perf_counter() - marks[0], time.process_time() - marks[1]
+    ratio = planned.reference["length_ratio_same_clearance"]
+    return {"plan": planned.time_s, "cpu": cpu, "wall": wall, "ratio": ratio}
 
 
 def _same(old: float | None, new: float | None) -> bool:
