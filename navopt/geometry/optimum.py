@@ -26,7 +26,9 @@ path stops within Tol of it), so there the goal needs only to be outside the obs
 
 from __future__ import annotations
 
+import gc
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -82,7 +84,23 @@ def shortest_path(
         tuple(map(float, scenario.goal)),
         obstacles_wkb,
     )
-    return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
+    with _cycles_uncollected():
+        return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
+
+
+@contextmanager
+def _cycles_uncollected():
+    """Python's cycle collector paused: a reference builds thousands of GEOS geometries, each
+    allocation counts towards a full collection, and in a process that holds OMPL's and numba's
+    155,000 objects each one costs 20-30 ms (60 of the 370 ms of judging the warehouse's
+    RRT-Connect path in a new process). Nothing here makes cycles; the collector resumes after."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _for_disc(scenario: Scenario) -> tuple[tuple[float, ...], tuple[bytes, ...]]:
