@@ -31,8 +31,6 @@ import numba
 import numba.experimental
 import numpy as np
 import shapely
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from shapely.geometry.base import BaseGeometry
 
 from navopt.geometry.predicates import orient
@@ -262,27 +260,69 @@ def _mesh(corners: np.ndarray) -> Mesh:
     across[first], across[second] = second // 3, first // 3
     entry[first], entry[second] = second % 3, first % 3
     across, entry = across.reshape(n, 3), entry.reshape(n, 3)
-    # Free angle round each vertex: above π it is a convex corner of the outline (or of no
-    # obstacle at all); a vertex on more than two outline edges is passed twice (a pinch).
-    a, b, c = (xy[np.roll(tri, -s, axis=1)] for s in range(3))
-    ab, ac = b - a, c - a
-    angle = np.arctan2(np.abs(ab[..., 0] * ac[..., 1] - ab[..., 1] * ac[..., 0]),
-                       (ab * ac).sum(axis=-1))  # fmt: skip
-    free_angle = np.bincount(tri.ravel(), angle.ravel(), minlength=len(xy))
-    outline = np.bincount(np.concatenate([head[across < 0], tail[across < 0]]), minlength=len(xy))
+    bends, pinches, fan_start, fan, part, boxes = _around_vertices(xy, tri, across)
+    return Mesh(xy, tri, across, entry, bends, pinches, fan_start, fan, part, boxes)
+
+
+@numba.njit(cache=True)
+def _around_vertices(xy, tri, across):
+    """What the search needs round each vertex and triangle: the bends (a free angle above π
+    is a convex corner of the outline, or of no obstacle at all; a vertex on more than two
+    outline edges is passed twice, a pinch), the triangles round each vertex (in corner order),
+    each triangle's connected part (triangles that share a vertex are connected) and box."""
+    n, m = len(tri), len(xy)
+    free_angle = np.zeros(m)
+    outline = np.zeros(m, dtype=np.int64)
+    count = np.zeros(m + 1, dtype=np.int64)
+    boxes = np.empty((n, 4))
+    for t in range(n):
+        for j in range(3):
+            a, b, c = tri[t, j], tri[t, (j + 1) % 3], tri[t, (j + 2) % 3]
+            abx, aby = xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1]
+            acx, acy = xy[c, 0] - xy[a, 0], xy[c, 1] - xy[a, 1]
+            free_angle[a] += np.arctan2(abs(abx * acy - aby * acx), abx * acx + aby * acy)
+            count[a + 1] += 1
+        for j in range(3):
+            if across[t, j] < 0:
+                outline[tri[t, j]] += 1
+                outline[tri[t, (j + 1) % 3]] += 1
+        corners = xy[tri[t]]
+        boxes[t, 0], boxes[t, 1] = corners[:, 0].min(), corners[:, 1].min()
+        boxes[t, 2], boxes[t, 3] = corners[:, 0].max(), corners[:, 1].max()
     pinches = outline > 2
     bends = (free_angle > np.pi * (1 + 1e-9)) | pinches
-    by_vertex = np.argsort(tri.ravel(), kind="stable")
-    fan = by_vertex // 3
-    fan_start = np.searchsorted(tri.ravel()[by_vertex], np.arange(len(xy) + 1))
-    incidence = coo_matrix(
-        (np.ones(3 * n), (np.repeat(np.arange(n), 3), n + tri.ravel())),
-        shape=(n + len(xy), n + len(xy)),
-    )
-    part = connected_components(incidence, directed=False)[1][:n]
-    corners = xy[tri]
-    boxes = np.hstack([corners.min(axis=1), corners.max(axis=1)])
-    return Mesh(xy, tri, across, entry, bends, pinches, fan_start, fan, part, boxes)
+    fan_start = np.cumsum(count)
+    fill = fan_start[:-1].copy()
+    fan = np.empty(3 * n, dtype=np.int64)
+    root = np.arange(n)  # union-find of the triangles round each vertex
+    for t in range(n):
+        for j in range(3):
+            v = tri[t, j]
+            fan[fill[v]] = t
+            fill[v] += 1
+    for v in range(m):
+        first = fan[fan_start[v]] if fan_start[v] < fan_start[v + 1] else -1
+        for k in range(fan_start[v] + 1, fan_start[v + 1]):
+            _unite(root, first, fan[k])
+    part = np.empty(n, dtype=np.int64)
+    for t in range(n):
+        part[t] = _find(root, t)
+    return bends, pinches, fan_start, fan, part, boxes
+
+
+@numba.njit(cache=True, inline="always")
+def _find(root, t):
+    while root[t] != t:
+        root[t] = root[root[t]]
+        t = root[t]
+    return t
+
+
+@numba.njit(cache=True, inline="always")
+def _unite(root, a, b):
+    a, b = _find(root, a), _find(root, b)
+    if a != b:
+        root[max(a, b)] = min(a, b)
 
 
 def shortest_path(mesh: Mesh, start, goal) -> np.ndarray | None:
