@@ -1010,3 +1010,15 @@ def test_a_clearance_that_closes_every_passage_leaves_nothing_to_coarsen():
     assert nothing._chunks == 0
     with pytest.raises(ValueError, match="must lie in the meshed region"):
         nothing.shortest_path((0, 0), (1, 1))
+
+
+@pytest.mark.parametrize("c", [1.1796383242363007, 0.5, 2.0])
+def test_a_start_on_a_triangle_edge_searches_both_triangles(c):
+    """The start (5, 5) lies on the diagonal through the room's corner (c, c) and the arc vertex
+    at 45° round SQUARE's corner (15, 15): on an edge of the triangulation, or an ulp beside it.
+    The search must go on through the triangle beyond. It did not where a float cross product
+    rounded to 0 while the exact test put the start in one triangle only (found by
+    test_an_optimum_that_stops_on_arrival_is_compared_at_ratio_one): at c = 1.17963... the
+    optimum went round the other side of the square, 47.778 against 47.303."""
+    s = scenario([SQUARE], start=(5, 5), goal=(36.0, 37.0), tolerance=1.0)
+    assert shortest_path(s, c).length == pytest.approx(unpruned_length(s, c), abs=1e-9)

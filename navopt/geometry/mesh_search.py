@@ -438,6 +438,11 @@ def _search(xy, tri, across, entry, bends, pinches, fan_start, fan, start_tris, 
     distance g). A bend's vertex is in its left x, as an integer."""
     q = _Queue(first_room)
     best = np.full(len(xy), np.inf)
+    # Decided exactly (_containing), as whether the start lies on an edge must be: a float
+    # cross product that rounds to 0 where the start lies an ulp inside one triangle left the
+    # triangle beyond unsearched, and with it every path through that edge.
+    holds_start = np.zeros(len(tri), dtype=np.bool_)
+    holds_start[start_tris] = True
     opened = np.full((len(xy), 2), -3, dtype=np.int64)  # the root each side was opened from
     bend = np.array([np.nan, np.nan])
     for t in start_tris:
@@ -450,8 +455,8 @@ def _search(xy, tri, across, entry, bends, pinches, fan_start, fan, start_tris, 
                 _push_bend(q, -1, sx, sy, 0.0, p0, side, xy, gx, gy, best, tol)
             if across[t, j] < 0:
                 continue
-            if _side(xy[p0, 0], xy[p0, 1], xy[p1, 0], xy[p1, 1], sx, sy, 0.0) == 0:
-                continue  # the start is on this edge: the triangle beyond holds it too
+            if holds_start[across[t, j]]:
+                continue  # the start is on this edge: the triangle beyond is a start's too
             _push_interval(q, -1, across[t, j], entry[t, j], xy[p1, 0], xy[p1, 1],
                            xy[p0, 0], xy[p0, 1], 0.0, sx, sy, gx, gy)  # fmt: skip
     while q.size:
