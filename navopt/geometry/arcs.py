@@ -26,8 +26,9 @@ from navopt.geometry import mesh_search
 
 # Of each arc's vertices one in _KEEP_EVERY stays in the coarse outline.
 _KEEP_EVERY = 8
-# Rounds of putting vertices back before the search falls back to the full outline.
-_ROUNDS = 6
+# Rounds of putting vertices back before the search falls back to the full outline: later
+# rounds cost more than the full outline where a path winds through narrow aisles.
+_ROUNDS = 2
 # How much farther from the path each round puts vertices back.
 _WIDEN = 4
 # How far from the guide the arcs come back before the first round: this many times the first
