@@ -245,29 +245,26 @@ def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
     groups = connected_components(meets, directed=False)[1]
-    order = np.argsort(groups, kind="stable")
-    starts = np.flatnonzero(np.r_[True, np.diff(groups[order]) != 0])
-    groups = np.split(parts[order], starts[1:])
-    alone = np.array([len(g) == 1 for g in groups])
-    singles = np.array([g[0] for g in groups])[alone] if alone.any() else parts[:0]
-    holed = shapely.get_num_interior_rings(singles) > 0
+    alone = np.bincount(groups)[groups] == 1
+    holed = alone & (shapely.get_num_interior_rings(parts) > 0)
+    labels = groups[~alone]
+    order = np.argsort(labels, kind="stable")
+    bunches = np.split(parts[~alone][order], np.flatnonzero(np.diff(labels[order])) + 1)
     grown = [
-        shapely.buffer(singles[~holed], distance, quad_segs=QUAD_SEGS),
-        [_dilated(p, distance) for p in singles[holed]],
-        [shapely.buffer(shapely.multipolygons(g), distance, quad_segs=QUAD_SEGS)
-         for g, one in zip(groups, alone, strict=True) if not one],
+        shapely.buffer(parts[alone & ~holed], distance, quad_segs=QUAD_SEGS),
+        [_dilated(p, distance) for p in parts[holed]],
+        [shapely.buffer(shapely.multipolygons(b), distance, quad_segs=QUAD_SEGS)
+         for b in bunches if len(b)],
     ]  # fmt: skip
     grown = shapely.get_parts(np.concatenate([np.asarray(g, dtype=object) for g in grown]))
     return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
 
 
 def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
-    """One polygon buffered by `distance`: its shell grown, its holes shrunk by as much. The
+    """A polygon with holes buffered by `distance`: its shell grown, its holes shrunk as much. The
     points of a hole within `distance` of the polygon are those within it of the hole's own
     outline, so that is GEOS's buffer, which is 27 times slower on Willow Garage's largest wall
     (5,951 vertices, 88 holes) below half a pixel."""
-    if not shapely.get_num_interior_rings(polygon):
-        return shapely.buffer(polygon, distance, quad_segs=QUAD_SEGS)
     shell = shapely.buffer(shapely.polygons(polygon.exterior), distance, quad_segs=QUAD_SEGS)
     holes = shapely.polygons(list(polygon.interiors))
     holes = shapely.buffer(holes, -distance, quad_segs=QUAD_SEGS)
