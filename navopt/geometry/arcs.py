@@ -10,8 +10,10 @@ Leaving out vertices where the outline turns away from the free side (a convex c
 blocked) cuts the chord across that corner: the coarse region holds the true one, as long as it
 is still a valid polygon, so its shortest path is never longer. If that path also lies in the true
 region, it is the true region's shortest path. If it crosses the part a chord added (a left-out
-corner), the arcs near the path get their vertices back and the search runs again. The result is
-the optimum of the full outline, the same length as a search on it; only the work differs.
+corner), the arcs near the path get their vertices back and the search runs once more, then on
+the full outline. The optimum at clearance 0, which the path follows closely, says where to put
+arcs back before the first search. The result is the optimum of the full outline, the same
+length as a search on it; only the work differs.
 """
 
 from __future__ import annotations
