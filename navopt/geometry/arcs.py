@@ -119,8 +119,10 @@ class CoarseArcs:
         return shapely.polygons(rings)
 
     def _valid(self) -> bool:
+        """Whether the coarse outline is a valid polygon: then it holds the true region."""
         if self._coarse_valid is None:
-            self._coarse_valid = bool(shapely.is_valid(self._outline(np.zeros(0, dtype=bool))))
+            nothing_back = np.zeros(self._chunks, dtype=bool)
+            self._coarse_valid = bool(shapely.is_valid(self._outline(nothing_back)))
         return self._coarse_valid
 
     def _mesh(self, back: np.ndarray) -> mesh_search.Mesh:
@@ -134,8 +136,7 @@ class CoarseArcs:
     def _outline(self, back: np.ndarray) -> BaseGeometry:
         """The region with the left-out vertices of the arcs not in `back` left out."""
         kept = self._kept.copy()
-        if back.any():
-            kept[np.isin(self._chunk, np.flatnonzero(back))] = True
+        kept[~kept] = back[self._chunk[~kept]]
         rings = shapely.linearrings(self._xy[kept], indices=self._ring[kept])
         polygons = shapely.polygons(rings, indices=self._part_of_ring)
         return polygons[0] if len(polygons) == 1 else shapely.multipolygons(polygons)
@@ -157,6 +158,18 @@ def _rings(free: BaseGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return xy[~closing], ring[~closing], part_of_ring
 
 
+def _ring_walk(ring: np.ndarray) -> tuple[np.ndarray, ...]:
+    """For vertices listed ring by ring (`ring` each one's ring): each ring's first vertex and
+    size, and each vertex's ring's first vertex and size, its place in its ring, and the
+    vertices before and after it round the ring."""
+    first = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
+    size = np.diff(np.r_[first, len(ring)])
+    begin, count = np.repeat(first, size), np.repeat(size, size)
+    local = np.arange(len(ring)) - begin
+    before, after = begin + (local - 1) % count, begin + (local + 1) % count
+    return first, size, begin, count, local, before, after
+
+
 def _coarse(xy: np.ndarray, ring: np.ndarray, chord: float) -> tuple[np.ndarray, np.ndarray]:
     """Which vertices the coarse outline keeps, and the arc piece (chunk) each left-out one is
     in (−1 if kept). A vertex may be left out where the outline turns a little away from the free
@@ -165,11 +178,7 @@ def _coarse(xy: np.ndarray, ring: np.ndarray, chord: float) -> tuple[np.ndarray,
     n = len(xy)
     if not n:  # a clearance that closes every passage leaves no region
         return np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
-    first = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
-    size = np.diff(np.r_[first, n])
-    begin, count = np.repeat(first, size), np.repeat(size, size)
-    local = np.arange(n) - begin
-    before, after = begin + (local - 1) % count, begin + (local + 1) % count
+    first, size, begin, count, local, before, after = _ring_walk(ring)
     u, w = xy - xy[before], xy[after] - xy
     turn = np.arctan2(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0], (u * w).sum(axis=1))
     # At most π/16 a vertex: a chunk of _KEEP_EVERY − 1 then turns less than a half-turn, so its
@@ -199,11 +208,7 @@ def _corners(xy: np.ndarray, ring: np.ndarray, chunk: np.ndarray) -> tuple[np.nd
     as the vertices of all corners one after the other and where each one's begin (one more,
     the end of the last)."""
     n = len(xy)
-    first = np.flatnonzero(np.r_[True, ring[1:] != ring[:-1]])
-    size = np.diff(np.r_[first, n])
-    begin, count = np.repeat(first, size), np.repeat(size, size)
-    local = np.arange(n) - begin
-    before, after = begin + (local - 1) % count, begin + (local + 1) % count
+    _, _, _, count, local, before, after = _ring_walk(ring)
     inside = np.flatnonzero(chunk >= 0)
     # A chunk's ends: the kept vertex before its first member and the one after its last.
     starts = inside[chunk[before[inside]] != chunk[inside]]
