@@ -882,19 +882,29 @@ def test_the_coarse_search_falls_back_to_the_full_outline(monkeypatch):
     optimum._region.cache_clear()
 
 
-def test_a_query_does_not_depend_on_the_queries_before():
+def test_a_query_does_not_depend_on_the_queries_before(monkeypatch):
     """Each query starts from the coarse outline, whatever arcs earlier ones put back: the same
-    query gives the same path, to the bit, before and after others (a pool's workers see other
-    queries than one process does)."""
-    from navopt.geometry import optimum
+    query asks for the same outlines (the arcs put back, round by round) and gives the same
+    path, to the bit, before and after others (a pool's workers see other queries than one
+    process does)."""
+    from navopt.geometry import arcs, optimum
 
+    asked = []
+    real = arcs.CoarseArcs._mesh
+    monkeypatch.setattr(
+        arcs.CoarseArcs, "_mesh", lambda self, back: asked.append(back.copy()) or real(self, back)
+    )
     s = Scenario.load(SCENARIOS / "maze.json")
     region = _region_of(s, 0.1)
     first = region.searched.shortest_path(s.start, s.goal)
+    rounds, asked[:] = list(asked), []
     points = _free_points(region, np.random.default_rng(3), 10)
     for start, goal in zip(points[::2], points[1::2], strict=True):
         region.searched.shortest_path(start, goal)
+    assert any(back.any() for back in asked)  # the others put arcs back
+    asked.clear()
     assert np.array_equal(region.searched.shortest_path(s.start, s.goal), first)
+    assert len(asked) == len(rounds) and all(map(np.array_equal, asked, rounds))
     optimum._region.cache_clear()
 
 
