@@ -2,7 +2,8 @@
 
 GEOS's buffer rounds every convex corner with QUAD_SEGS chords a quarter turn: at clearance c > 0
 those arcs are most of the region's vertices (54,000 of Paris_1_256's, against 5,900 unbuffered)
-and cost the mesh search twenty times the nodes, while a shortest path wraps only a few of them.
+and cost the mesh search twenty times the nodes (337,000 against 17,000, counted ad hoc in a copy
+of the search), while a shortest path wraps only a few of them.
 So the search runs first on the region with most of each arc's vertices left out, and puts an
 arc's vertices back only where the path needs them.
 

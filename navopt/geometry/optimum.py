@@ -93,7 +93,8 @@ def _cycles_uncollected():
     """Python's cycle collector paused: a reference builds thousands of GEOS geometries, each
     allocation counts towards a full collection, and in a process that holds OMPL's and numba's
     155,000 objects each one costs 20-30 ms (60 of the 370 ms of judging the warehouse's
-    RRT-Connect path in a new process). Nothing here makes cycles; the collector resumes after."""
+    RRT-Connect path in a new process, measured ad hoc by wrapping against_optimum). Nothing here
+    makes cycles; the collector resumes after."""
     was = gc.isenabled()
     gc.disable()
     try:
@@ -239,8 +240,9 @@ def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
 
 def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
-    each other on its own (GEOS buffers a multipolygon as one, 2.3 times slower on Willow
-    Garage's walls at 0.05 m than part by part)."""
+    each other on its own: GEOS buffers a multipolygon as one, 0.33 s against 0.24 s for Willow
+    Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles
+    (benchmarks/reference_geometry.py)."""
     parts = shapely.get_parts(obstacles)
     first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
@@ -263,8 +265,9 @@ def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
 def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
     """A polygon with holes buffered by `distance`: its shell grown, its holes shrunk as much. The
     points of a hole within `distance` of the polygon are those within it of the hole's own
-    outline, so that is GEOS's buffer, which is 27 times slower on Willow Garage's largest wall
-    (5,951 vertices, 88 holes) below half a pixel."""
+    outline, so that is GEOS's buffer, which is slow for a polygon with holes below half a pixel:
+    Willow Garage's walls at 0.0144 m take 1.0 s, 0.1 s this way
+    (benchmarks/reference_geometry.py)."""
     shell = shapely.buffer(shapely.polygons(polygon.exterior), distance, quad_segs=QUAD_SEGS)
     holes = shapely.polygons(list(polygon.interiors))
     holes = shapely.buffer(holes, -distance, quad_segs=QUAD_SEGS)
@@ -277,7 +280,8 @@ def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
 def _opened(blocked: BaseGeometry, obstacles: BaseGeometry, disc: BaseGeometry) -> BaseGeometry:
     """What blocks a path that may waive its clearance inside `disc`: `blocked` less the disc,
     but the obstacles there. Only the parts that meet the disc are cut (the obstacles lie
-    inside them), as GEOS's overlay on every part of a map costs 30 ms."""
+    inside them): GEOS's overlay on every part costs 30 ms on Paris_1_256 and 2 s on the 512²
+    tiling (benchmarks/reference_geometry.py)."""
     parts = shapely.get_parts(blocked)
     meets = shapely.intersects(parts, disc)
     if not meets.any():
