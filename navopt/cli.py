@@ -461,11 +461,18 @@ def _summary(result) -> str:
             "to the goal"
         )
     lines += [
+        *_skipped(ref),
         f"  params  {params}",
         f"  {result.evaluations} evaluations, {result.generations} generations "
         f"({result.stop_reason}), {result.time_s:.2f} s",
     ]
     return "\n".join(lines)
+
+
+def _skipped(reference: dict[str, Any]) -> list[str]:
+    """The line saying which reference was not computed and why (over a limit), if one was not."""
+    why = reference.get("reference_skipped")
+    return [] if why is None else [printable(f"  not computed: {why}")]
 
 
 @contextmanager
@@ -559,11 +566,12 @@ def plan(
 def _plan_summary(doc: dict[str, Any]) -> str:
     m = doc["metrics"]
     ratio = doc["length_ratio_same_clearance"]
-    versus = (
-        f"{ratio:.3f} x the optimum at its clearance {doc['reference_clearance']:.3f}"
-        if ratio is not None
-        else "no ratio: the path failed"
-    )
+    if ratio is not None:
+        versus = f"{ratio:.3f} x the optimum at its clearance {doc['reference_clearance']:.3f}"
+    elif doc.get("reference_skipped") is not None:
+        versus = "no ratio: its reference was not computed"
+    else:
+        versus = "no ratio: the path failed"
     from navopt.planners import describe_budget
 
     budget = describe_budget(doc["budget"])
@@ -586,6 +594,7 @@ def _plan_summary(doc: dict[str, Any]) -> str:
     lines = [
         head,
         *shape,
+        *_skipped(doc),
         f"  {doc['iterations']} iterations of a budget of {budget} "
         f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
         f"{doc['time_s']:.3f} s",

@@ -61,6 +61,9 @@ INT_DIGITS = Limit(20, "NAVOPT_MAX_INT_DIGITS", "digits")  # one integer in a JS
 VERTICES = Limit(2_000_000, "NAVOPT_MAX_VERTICES", "vertices")  # all obstacles of a scenario
 EDGES = Limit(1_000_000, "NAVOPT_MAX_EDGES", "edges")  # a grid map's outline, before building it
 CELLS = Limit(4096 * 4096, "NAVOPT_MAX_CELLS", "cells")  # a grid map or a ROS image's pixels
+# The obstacles' outline points within 2c of each other, for a reference's buffer at clearance c
+# (navopt.geometry.optimum): GEOS's buffer grows with them, 5 s and 0.6 GB at 9.6 M.
+BUFFER_PAIRS = Limit(10_000_000, "NAVOPT_MAX_BUFFER_PAIRS", "point pairs")
 SVG_DEPTH = 256  # SVG element nesting, <use> expansion included (svgelements fails near 1,000)
 SVG_ELEMENTS = 50_000  # SVG elements after <use> expansion
 MAP_VERTICES = 100_000  # an SVG's (after <use> and curve flattening, estimated) or GeoJSON's
@@ -80,6 +83,7 @@ ALL = {
     "scenario vertices": VERTICES,
     "grid map edges": EDGES,
     "grid cells / image pixels": CELLS,
+    "reference buffer": BUFFER_PAIRS,
 }
 
 # Values in error messages are shown through this: a user's value is never formatted unbounded

@@ -389,3 +389,22 @@ def test_a_closed_stdout_pipe_ends_quietly(command):
         os.close(write_end)
     assert done.returncode == 141, done.stderr
     assert "internal error" not in done.stderr
+
+
+def test_solve_and_plan_say_which_reference_was_not_computed(monkeypatch):
+    from navopt.geometry import optimum
+
+    optimum._solve.cache_clear()  # a reference computed before would be reused
+    optimum._region.cache_clear()
+    monkeypatch.setenv("NAVOPT_MAX_BUFFER_PAIRS", "1")
+    res = invoke("solve", ENV2, "--algo", "ga", "--seed", "5", *FAST)
+    assert res.exit_code == 0, res.output
+    assert "× the optimum at clearance 0" in res.output
+    assert "  not computed: the reference at clearance " in res.output
+    assert "over the limit of 1 (raise with NAVOPT_MAX_BUFFER_PAIRS=N)" in res.output
+    res = invoke("solve", ENV2, "--algo", "ga", "--seed", "5", *FAST, "--json")
+    assert "over the limit of 1 " in json.loads(res.stdout)["reference_skipped"]
+    res = invoke("plan", ENV2, "--planner", "ompl-rrtconnect", "--seed", "5")
+    assert res.exit_code == 0, res.output
+    assert "no ratio: its reference was not computed" in res.output
+    assert "  not computed: the reference at clearance " in res.output

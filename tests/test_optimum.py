@@ -21,6 +21,7 @@ from navopt.geometry.optimum import (
     QUAD_SEGS,
     NoPathError,
     against_optimum,
+    buffer_pairs,
     optimal_length,
     shortest_path,
 )
@@ -1032,3 +1033,40 @@ def test_a_start_on_a_triangle_edge_searches_both_triangles(c):
     optimum went round the other side of the square, 47.778 against 47.303."""
     s = scenario([SQUARE], start=(5, 5), goal=(36.0, 37.0), tolerance=1.0)
     assert shortest_path(s, c).length == pytest.approx(unpruned_length(s, c), abs=1e-9)
+
+
+def spiky_star(spikes: int) -> list:
+    """A star of `spikes` spikes between radii 8 and 10 around (20, 20): GEOS's buffer of it grows
+    with the square of its vertices (benchmarks/hostile_inputs.py's 99,000-vertex one)."""
+    angles = np.linspace(0, 2 * np.pi, 2 * spikes, endpoint=False)
+    radii = np.where(np.arange(2 * spikes) % 2, 8.0, 10.0)
+    return np.column_stack([20 + radii * np.cos(angles), 20 + radii * np.sin(angles)]).tolist()
+
+
+def test_a_reference_over_the_buffer_limit_is_skipped_and_says_why(monkeypatch):
+    star = scenario([spiky_star(400)], start=(2, 2), goal=(38, 38))
+    disc = Scenario.from_dict({**star.to_dict(), "robot_radius": 0.5})
+    path = np.array([[2, 2], [2, 38], [38, 38]])
+    monkeypatch.setenv("NAVOPT_MAX_BUFFER_PAIRS", "1000")
+    over = against_optimum(star, path, 2.0, arrived=True)
+    assert over["length_ratio"] > 1  # clearance 0 needs no buffer
+    assert over["optimal_length_same_clearance"] is None
+    assert over["length_ratio_same_clearance"] is None
+    assert "the reference at clearance 1.99" in over["reference_skipped"]
+    why = over["reference_skipped"]
+    assert "over the limit of 1,000 (raise with NAVOPT_MAX_BUFFER_PAIRS=N)" in why
+    skipped = against_optimum(disc, path, 1.0, arrived=True)
+    assert skipped["optimal_length"] is None and skipped["length_ratio"] is None
+    assert "the disc's reference (robot_radius 0.5)" in skipped["reference_skipped"]
+    monkeypatch.delenv("NAVOPT_MAX_BUFFER_PAIRS")  # failures are not cached: now computed
+    within = against_optimum(star, path, 2.0, arrived=True)
+    assert within["reference_skipped"] is None and within["length_ratio_same_clearance"] > 1
+    assert within["length_ratio"] == over["length_ratio"]
+    assert against_optimum(disc, path, 1.0, arrived=True)["length_ratio"] > 1
+
+
+def test_the_buffer_estimate_grows_as_the_square_of_the_spikes():
+    def pairs(spikes):
+        return buffer_pairs(shapely.Polygon(spiky_star(spikes)), 0.05)
+
+    assert 12 < pairs(8000) / pairs(2000) < 20  # four times the spikes, four times closer

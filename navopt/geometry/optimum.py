@@ -37,8 +37,10 @@ import numpy as np
 import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
+from navopt import limits
 from navopt.geometry import arcs, mesh_search
 
 if TYPE_CHECKING:  # the scenario is built above the geometry; only its type is named here
@@ -54,6 +56,10 @@ _MARGIN = 1e-9
 
 class NoPathError(ValueError):
     """Start and goal lie in different components of the free region."""
+
+
+class TooCostly(ValueError):
+    """The buffer a reference needs is over navopt.limits.BUFFER_PAIRS: not tried (`affordable`)."""
 
 
 @dataclass(frozen=True)
@@ -121,7 +127,9 @@ def _for_disc(scenario: Scenario) -> tuple[tuple[float, ...], tuple[bytes, ...]]
 @lru_cache(maxsize=8)
 def _buffered(bounds, obstacles_wkb, r) -> tuple[tuple[float, ...], tuple[bytes, ...]]:
     xmin, ymin, xmax, ymax = bounds
-    grown = shapely.buffer(shapely.from_wkb(list(obstacles_wkb)), r, quad_segs=QUAD_SEGS)
+    obstacles = shapely.from_wkb(list(obstacles_wkb))
+    affordable(obstacles, r, f"the disc's reference (robot_radius {r / (1 - _MARGIN):g})")
+    grown = shapely.buffer(obstacles, r, quad_segs=QUAD_SEGS)
     return (xmin + r, ymin + r, xmax - r, ymax - r), tuple(shapely.to_wkb(grown))
 
 
@@ -238,11 +246,37 @@ def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
     return shapely.union_all(obstacles)
 
 
+def affordable(obstacles, distance: float, what: str) -> None:
+    """Raise TooCostly naming `what` if GEOS's buffer of `obstacles` by `distance` would cost
+    more than navopt.limits.BUFFER_PAIRS allows (`buffer_pairs`)."""
+    pairs = buffer_pairs(obstacles, distance)
+    limits.BUFFER_PAIRS.check(pairs, what, "the obstacles' buffer", TooCostly)
+
+
+def buffer_pairs(obstacles, distance: float) -> int:
+    """What GEOS's buffer of `obstacles` by `distance` grows with: the outline's pieces within
+    2·distance of each other, whose offsets cross. Counted as the outline's points 2·distance
+    apart that lie within 2·distance of each other, estimated as vertex pairs (a k-d tree's
+    count, 0.1 s for 99,000 vertices) times the vertices' mean spacing over 2·distance.
+    Measured (benchmarks/reference_geometry.py, CPU s; peak memory ad hoc): the real maps of
+    docs/import.md count at most 1.3 M (Willow Garage at 1 m: 5 s, the 512² tiling at 1: 4 s);
+    a star of 12,000 spikes 9.6 M (5 s, 0.6 GB), of 24,000 41 M (19 s, 2 GB), of 49,500 173 M
+    (past 5 GB, then out of memory)."""
+    xy = shapely.get_coordinates(obstacles)
+    if len(xy) < 2 or distance <= 0:
+        return 0
+    tree = cKDTree(xy)
+    pairs = (int(tree.count_neighbors(tree, 2 * distance)) - len(xy)) // 2
+    spacing = float(np.sum(shapely.length(obstacles))) / len(xy)
+    return int(pairs * max(1.0, spacing / (2 * distance)))
+
+
 def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
     each other on its own: GEOS buffers a multipolygon as one, 0.33 s against 0.24 s for Willow
     Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles
-    (benchmarks/reference_geometry.py)."""
+    (benchmarks/reference_geometry.py). TooCostly where `affordable` says so."""
+    affordable(obstacles, distance, f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
     first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
@@ -351,9 +385,9 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
     a colliding path has no own clearance, nor has a "path" that is its start alone (a planner
     that found none), and where no reference path exists (the goal is walled off, or the
     clearance closes every passage, or the start is the goal) there is nothing to compare with.
-    The reference never fails a run."""
+    The reference never fails a run. One whose buffer is over navopt.limits.BUFFER_PAIRS is
+    not tried: `reference_skipped` then says which and why, and what it would give is None."""
     points = np.asarray(points, dtype=float)
-    length = float(np.hypot(*np.diff(points, axis=0).T).sum())
     out = dict.fromkeys(
         (
             "optimal_length",
@@ -365,11 +399,22 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
             "length_ratio_same_clearance",
             "goal_gap_same_clearance",
             "optimal_path_same_clearance",
+            "reference_skipped",
         )
     )
+    try:
+        _compare(out, scenario, points, d_min, arrived)
+    except TooCostly as exc:
+        out["reference_skipped"] = str(exc)
+    return out
+
+
+def _compare(out: dict, scenario: Scenario, points: np.ndarray, d_min: float, arrived: bool):
+    """Fill `out` (against_optimum's entries) as far as the references go."""
+    length = float(np.hypot(*np.diff(points, axis=0).T).sum())
     base = _reference(scenario, 0.0)
     if base is None:
-        return out
+        return
     out.update(optimal_length=base.length, optimal_path=base.points.tolist())
     last = tuple(points[-1])
     if arrived and (gap := _reference(scenario, 0.0, start=last)) is not None:
@@ -395,7 +440,6 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
                 goal_gap_same_clearance=gap.length,
                 length_ratio_same_clearance=_ratio(length + gap.length, same.length),
             )
-    return out
 
 
 def _ratio(length: float, optimum: float) -> float | None:
@@ -407,5 +451,7 @@ def _reference(
 ) -> OptimalPath | None:
     try:
         return shortest_path(scenario, clearance, start, arrival=arrival)
+    except TooCostly:
+        raise
     except ValueError:  # NoPathError, or start or goal nearer than `clearance` to a wall
         return None
