@@ -146,7 +146,7 @@ def pairs(path: Path, count: int, rng: np.random.Generator, hug: float | None) -
     """`count` imported scenarios with seeded start/goal pairs (free, reachable, far apart);
     with `hug`, the start is moved to that distance from the obstacle nearest to it."""
     shapes = READERS[path.suffix.lower()](path, None)
-    blocked = shapely.union_all(clean_polygons(shapes.shapes, shapes.bounds))
+    blocked = shapely.union_all(clean_polygons(shapes.shapes, shapes.bounds, path))
     free = largest_free(shapes.bounds, blocked)
     xmin, ymin, xmax, ymax = free.bounds
     found, tries = [], 0

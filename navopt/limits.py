@@ -61,6 +61,9 @@ INT_DIGITS = Limit(20, "NAVOPT_MAX_INT_DIGITS", "digits")  # one integer in a JS
 VERTICES = Limit(2_000_000, "NAVOPT_MAX_VERTICES", "vertices")  # all obstacles of a scenario
 EDGES = Limit(1_000_000, "NAVOPT_MAX_EDGES", "edges")  # a grid map's outline, before building it
 CELLS = Limit(4096 * 4096, "NAVOPT_MAX_CELLS", "cells")  # a grid map or a ROS image's pixels
+# The parts one self-crossing shape of a map is cut into by its repair (navopt.importers.base):
+# make_valid and the union grow as their square, 11 s at 5,122.
+REPAIR_PARTS = Limit(5_000, "NAVOPT_MAX_REPAIR_PARTS", "parts")
 # The obstacles' outline points within 2c of each other, for a reference's buffer at clearance c
 # (navopt.geometry.optimum): GEOS's buffer grows with them, 5 s and 0.6 GB at 9.6 M.
 BUFFER_PAIRS = Limit(10_000_000, "NAVOPT_MAX_BUFFER_PAIRS", "point pairs")
@@ -83,6 +86,7 @@ ALL = {
     "scenario vertices": VERTICES,
     "grid map edges": EDGES,
     "grid cells / image pixels": CELLS,
+    "repaired shape": REPAIR_PARTS,
     "reference buffer": BUFFER_PAIRS,
 }
 

@@ -272,9 +272,9 @@ def test_clean_polygons_skips_the_overlay_only_for_disjoint_shapes(spread, monke
     corners = rng.integers(0, 40, (60, 2)) * spread
     squares = list(shapely.box(corners[:, 0], corners[:, 1], corners[:, 0] + 1, corners[:, 1] + 1))
     bounds = (-1.0, -1.0, 200.0, 200.0)
-    overlaid = base.clean_polygons(squares, bounds)
+    overlaid = base.clean_polygons(squares, bounds, "t")
     monkeypatch.setattr(base, "OVERLAY_PARTS", 0)
-    fast = base.clean_polygons(squares, bounds)
+    fast = base.clean_polygons(squares, bounds, "t")
     assert sorted(p.wkt for p in map(shapely.normalize, fast)) == sorted(
         p.wkt for p in map(shapely.normalize, overlaid)
     )

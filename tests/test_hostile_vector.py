@@ -103,6 +103,39 @@ def test_a_map_over_the_vertex_limit_is_refused_within_seconds(tmp_path, name):
     assert_refused(path, tmp_path / "out.json", f"above the limit of {limits.MAP_VERTICES}")
 
 
+def _zigzag(segments: int) -> np.ndarray:
+    """A zigzag whose closing segment crosses nearly every other one: about segments / 2 parts
+    once repaired (benchmarks/hostile_inputs.py's svg-path-99000-crossing, smaller)."""
+    rng = np.random.default_rng(0)
+    return np.c_[np.linspace(2, 18, segments), -8 - 4 * rng.random(segments)]
+
+
+@pytest.mark.parametrize("name", ["zigzag.svg", "zigzag.geojson"])
+def test_a_shape_that_crosses_itself_into_too_many_parts_is_refused(tmp_path, monkeypatch, name):
+    xy = _zigzag(400)
+    path = tmp_path / name
+    if name == "zigzag.svg":
+        d = "M " + " ".join(f"{x:.4f},{-y:.4f}" for x, y in xy) + " Z"
+        path.write_text(
+            f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 20 20"><path d="{d}"/></svg>'
+        )
+    else:
+        ring = np.round(xy, 4).tolist()
+        path.write_text(json.dumps({"type": "Polygon", "coordinates": [[*ring, ring[0]]]}))
+    out = tmp_path / "out.json"
+    options = ["--crs", "planar", "--bounds", "0,-20,20,0"] if name.endswith("json") else []
+    result, _ = run_input(path, out, *options)
+    assert result.exit_code == 0, result.output
+    parts = len(json.loads(out.read_text())["obstacles"])
+    assert 150 < parts < 400  # cut at its crossings, not refused under the limit
+    out.unlink()
+    monkeypatch.setenv(limits.REPAIR_PARTS.variable, "100")
+    result, _ = run_input(path, out, *options)
+    assert result.exit_code == 2 and not out.exists(), result.output
+    assert f"error: {path}: a self-crossing shape of 401 vertices, repaired: " in result.stderr
+    assert "parts, over the limit of 100 (raise with NAVOPT_MAX_REPAIR_PARTS=N)" in result.stderr
+
+
 @pytest.mark.parametrize(
     ("name", "text"),
     [("e.wkt", ""), ("e.geojson", '{"type": "FeatureCollection", "features": []}')],

@@ -99,7 +99,7 @@ def import_map(
     shapes: MapShapes = reader(path, resolution, **given)
     _check_coordinates(path, shapes)
     extent = _extent(path, shapes.bounds, bounds, margin)
-    obstacles = clean_polygons(shapes.shapes, extent)
+    obstacles = clean_polygons(shapes.shapes, extent, path)
     if not obstacles:
         raise MapError(f"{path}: no shapes: the map has no obstacle")
     for key, point in (("start", start), ("goal", goal)):

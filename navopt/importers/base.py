@@ -52,15 +52,31 @@ def read_text(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> str:
     return limits.read_text(path, MapError, limit)
 
 
-def clean_polygons(shapes: list[BaseGeometry], bounds) -> list[Polygon]:
-    """Valid, disjoint polygons covering the shapes: each repaired with make_valid (keeping its
+def repaired(shape: BaseGeometry, source: object) -> BaseGeometry:
+    """The shape made valid (shapely.make_valid, keeping its area), refused as MapError naming
+    `source` where that cuts it into more than limits.REPAIR_PARTS parts: a self-crossing ring
+    is cut at every crossing, and make_valid and the union after it grow as the square of the
+    parts (a zigzag of 12,000 segments whose closing segment crosses them all: 5,122 parts,
+    11 s; of 99,000: past 300 s). The parts are counted first by make_valid's "structure"
+    method, 0.07 s there, which cuts at the same crossings."""
+    if shapely.is_valid(shape):
+        return shape
+    parts = len(shapely.get_parts(shapely.make_valid(shape, method="structure")))
+    vertices = shapely.get_num_coordinates(shape)
+    what = f"a self-crossing shape of {vertices:,} vertices, repaired"
+    limits.REPAIR_PARTS.check(parts, source, what, MapError)
+    return shapely.make_valid(shape)
+
+
+def clean_polygons(shapes: list[BaseGeometry], bounds, source: object) -> list[Polygon]:
+    """Valid, disjoint polygons covering the shapes: each `repaired` (keeping its
     area), all merged and snapped to the PRECISION grid, collinear and repeated vertices removed
     (a vertex goes only if it lies exactly on the line through its neighbours), slivers and
     sliver holes dropped."""
     xmin, ymin, xmax, ymax = bounds
     sliver = SLIVER * (xmax - xmin) * (ymax - ymin)
     grid = 10.0 ** math.floor(math.log10(PRECISION * max(xmax - xmin, ymax - ymin)))
-    areas = [part for shape in shapes for part in _polygonal(shapely.make_valid(shape))]
+    areas = [part for shape in shapes for part in _polygonal(repaired(shape, source))]
     out = []
     for poly in _merged(areas, grid):
         poly = shapely.simplify(poly, 0.0, preserve_topology=True)

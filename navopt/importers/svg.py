@@ -35,7 +35,7 @@ from svgelements import SVG, Close, Line, Matrix, Move, Polyline, Shape, SimpleL
 from svgelements import Path as SvgPath
 
 from navopt import limits
-from navopt.importers.base import MapError, MapShapes, read_bytes
+from navopt.importers.base import MapError, MapShapes, read_bytes, repaired
 
 _MALFORMED = (ValueError, TypeError, IndexError, KeyError, AttributeError, GEOSException)
 CHORDS = 16  # per curve segment: a quarter circle's chords (5.6°) stay within 0.12 % of r
@@ -73,7 +73,9 @@ def read(path: Path, resolution: float | None, strokes: str = "walls") -> MapSha
     scale = 1.0 if resolution is None else resolution
     try:
         svg = SVG.parse(io.BytesIO(data))
-        shapes, walls = _shapes(svg, scale, strokes, skipped)
+        shapes, walls = _shapes(svg, scale, strokes, skipped, path)
+    except MapError:
+        raise
     except _MALFORMED as exc:  # svgelements' reaction to a malformed attribute value
         raise MapError(f"{path}: cannot read the SVG: {type(exc).__name__}: {exc}") from None
     notes = []
@@ -231,7 +233,7 @@ def _hide_in_defs(root: Element) -> bool:
     return bool(moved)
 
 
-def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter) -> tuple[list, int]:
+def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter, path: Path) -> tuple[list, int]:
     """The drawn shapes in workspace units: fills (each subpath's ring combined even-odd) and,
     if strokes are walls, strokes buffered by half their width. Also the number of walls;
     shapes that draw nothing are counted in `skipped`."""
@@ -266,7 +268,7 @@ def _shapes(svg: SVG, scale: float, strokes: str, skipped: Counter) -> tuple[lis
                 raise ValueError(f"<{tag}> has a non-finite coordinate")
             if np.abs(points).max() * scale > limits.MAP_COORDINATE:
                 raise ValueError(f"<{tag}> has a coordinate beyond ±{limits.MAP_COORDINATE:g}")
-        area = _filled(subpaths, closed_only=isinstance(element, Polyline)) if filled else None
+        area = _filled(subpaths, isinstance(element, Polyline), path) if filled else None
         if stroked and strokes == "walls":
             width = element.stroke_width / px
             if not width * scale <= limits.MAP_COORDINATE:
@@ -315,11 +317,11 @@ def _subpaths(path: SvgPath) -> list[tuple[np.ndarray, bool]]:
     return out
 
 
-def _filled(subpaths, closed_only: bool) -> Polygon:
+def _filled(subpaths, closed_only: bool, path: Path) -> Polygon:
     """The even-odd area of the subpaths; open ones close implicitly, as SVG fills them,
     except an open polyline's, which is no area."""
     rings = [
-        shapely.make_valid(Polygon(points))
+        repaired(Polygon(points), path)
         for points, closed in subpaths
         if (closed or not closed_only) and len(points) >= 3
     ]
