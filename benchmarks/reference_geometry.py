@@ -6,7 +6,7 @@ each scenario's obstacles: the union, the buffer at a clearance, and the arrival
 
 Per scenario: `shapely.union_all` of the obstacles against `optimum._union` (valid obstacles
 that do not touch are their own union); per clearance c, ``shapely.buffer` of that union by
-c·INFLATION against `optimum._grown` (groups within 2c of each other buffered alone, a wall with
+c·INFLATION against `optimum.grown` (groups within 2c of each other buffered alone, a wall with
 pockets as its shell grown and its holes shrunk), and the arrival disc's cut of the buffered
 obstacles, `union(difference(blocked, disc), obstacles)` against `optimum._opened` (only the
 parts the disc meets). CPU seconds, the best of --rounds; each pair is checked to give the same
@@ -93,7 +93,7 @@ def main() -> None:
             r = c * optimum.INFLATION
             pairs = optimum.buffer_pairs(union, r)
             within = pairs <= optimum.limits.BUFFER_PAIRS.default
-            grown = best(k, optimum._grown, union, r) if within else None
+            grown = best(k, optimum.grown, union, r) if within else None
             row(s.name, f"buffer {c:g}", best(k, plain_buffer, union, r), grown,
                 f"pairs {pairs:,}")  # fmt: skip
             if grown is None:

@@ -266,6 +266,35 @@ def test_raster_measures_agree_with_the_exact_ones():
     assert found.shortest == pytest.approx(shortest_path(sc).length, rel=0.02)
 
 
+def rooms(side=200.0, wall=0.2, door=2.0, n=4) -> Scenario:
+    """n × n rooms on a side of `side`, walls `wall` thick with a door of `door` in each wall
+    of each room: walls thinner than the raster's pixel (200 / RASTER = 0.39)."""
+    room, obstacles = side / n, []
+    for k in range(1, n):
+        c = k * room
+        for j in range(n):
+            middle = j * room + room / 2
+            for lo, hi in ((j * room, middle - door / 2), (middle + door / 2, (j + 1) * room)):
+                obstacles.append(box(c - wall / 2, lo, c + wall / 2, hi))
+                obstacles.append(box(lo, c - wall / 2, hi, c + wall / 2))
+    return Scenario.from_dict(
+        {"name": "rooms", "bounds": [0, 0, side, side], "start": [10, 10],
+         "goal": [side - 10, side - 10],
+         "obstacles": [list(o.exterior.coords)[:-1] for o in obstacles]}
+    )  # fmt: skip
+
+
+def test_walls_thinner_than_a_pixel_still_block_the_raster():
+    """Pixel centres alone fall on either side of a 0.2-thick wall: the raster saw no walls,
+    a bottleneck of 34 and a route of 254.6, shorter than the optimum through the doors."""
+    sc = rooms()
+    assert 200 / RASTER > 0.2
+    found = measure_map(sc)
+    assert found.bottleneck == pytest.approx(1.0)  # half the doors' width, snapped exactly
+    optimum = shortest_path(sc).length
+    assert optimum <= found.shortest <= 1.02 * optimum
+
+
 # -- bad files through the command line ---------------------------------------------------------
 
 BOMB = """<?xml version="1.0"?>

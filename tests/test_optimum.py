@@ -620,7 +620,9 @@ def test_the_faster_search_gives_an_imported_maps_lengths_as_before():
     spec = import_map(
         DEPOT, (19.236242957107923, 4.14122605627541), (1.2374004228730797, 0.2536992053629216)
     )
-    s = Scenario.from_dict(spec)
+    # The arrival radius these lengths were found with: the tolerance fitted before stop 27's
+    # raster saw the depot's one-pixel walls (bottleneck 0.73 then, 0.26 now; exactly 0.27).
+    s = Scenario.from_dict({**spec, "tolerance": 0.365})
     for c, before in ((0.0, 18.486375811973986), (0.1, 18.51145002819744)):
         assert shortest_path(s, c, arrival=s.tolerance).length == pytest.approx(before, abs=1e-9)
 
@@ -927,7 +929,7 @@ def test_obstacles_grown_group_by_group_are_the_buffer_of_them_all():
     s = _depot()
     union = optimum._union(tuple(shapely.to_wkb(s.obstacles)))
     for d in (0.02, 0.06, 0.3):
-        grown = optimum._grown(union, d)
+        grown = optimum.grown(union, d)
         whole = shapely.buffer(union, d, quad_segs=QUAD_SEGS)
         assert shapely.is_valid(grown)
         assert shapely.symmetric_difference(grown, whole).area < 1e-9 * whole.area

@@ -215,7 +215,7 @@ def _region(
 ) -> _Region:
     obstacles = _union(obstacles_wkb)
     room = _shrunk_box(bounds, clearance)
-    blocked = _grown(obstacles, clearance * INFLATION) if clearance > 0 else obstacles
+    blocked = grown(obstacles, clearance * INFLATION) if clearance > 0 else obstacles
     if clearance > 0 and arrival > 0:
         # The arrival disc, circumscribed like the buffer (INFLATION), so that it holds the
         # true disc and a path that arrives within `arrival` lies in the free region.
@@ -271,7 +271,7 @@ def buffer_pairs(obstacles, distance: float) -> int:
     return int(pairs * max(1.0, spacing / (2 * distance)))
 
 
-def _grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
+def grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
     each other on its own: GEOS buffers a multipolygon as one, 0.33 s against 0.24 s for Willow
     Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles

@@ -47,15 +47,22 @@ class Raster:
         return cls(gx, gy, hx, hy, free)
 
     @classmethod
-    def pixels(cls, bounds, pixels: int, region) -> Raster:
+    def pixels(cls, bounds, pixels: int, region, blocked=None) -> Raster:
         """Pixel centres, `pixels` along the bounds' longer side; free where inside `region`
-        (a prepared geometry: the free space)."""
+        (a prepared geometry: the free space) and, given `blocked` (a geometry), less than
+        half a pixel from it: then a wall thinner than a pixel still blocks a row of pixels
+        (as `nodes` does), where centres alone would fall on either side of it. Just less, so
+        that a wall along pixel borders (a grid map whose cells are whole pixels) blocks the pixels
+        whose centres it holds and no more."""
         xmin, ymin, xmax, ymax = bounds
         pixel = max(xmax - xmin, ymax - ymin) / pixels
         nx, ny = (max(1, math.ceil(side / pixel)) for side in (xmax - xmin, ymax - ymin))
         hx, hy = (xmax - xmin) / nx, (ymax - ymin) / ny
         gx, gy = np.meshgrid(xmin + hx * (np.arange(nx) + 0.5), ymin + hy * (np.arange(ny) + 0.5))
-        return cls(gx, gy, hx, hy, shapely.contains_xy(region, gx, gy))
+        free = shapely.contains_xy(region, gx, gy)
+        if blocked is not None and not blocked.is_empty:
+            free &= ~_near(blocked, 0.5 * max(hx, hy) * (1 - 1e-9), gx, gy, (hx, hy))
+        return cls(gx, gy, hx, hy, free)
 
     def clearance(self) -> np.ndarray:
         """Each sample's distance to the nearest blocked sample or to a frame of blocked samples

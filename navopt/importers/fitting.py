@@ -3,8 +3,10 @@ connected, the bottleneck of the best route between them, and that route's lengt
 
 Connection is decided exactly, on the free region (the bounds minus the obstacles). The other
 two are measured on a raster of RASTER pixels along the map's longer side, so that a map of
-thousands of edges costs a fraction of a second: the clearance of every free pixel (a Euclidean
-distance transform, walls included), then
+thousands of edges costs a fraction of a second: a pixel is free if its centre is more than
+half a pixel from the obstacles (so that a wall thinner than a pixel still blocks a row of
+them), then the clearance of every free pixel (a Euclidean distance transform, walls
+included), then
 
 - the bottleneck c: the largest clearance at which the pixels that keep at least c form one
   connected part coming within c of both start and goal (bisection) — the half-width of the
@@ -35,10 +37,11 @@ import skfmm
 from scipy.ndimage import label
 
 from navopt.geometry.optimum import (
-    QUAD_SEGS,
     NoPathError,
+    TooCostly,
     free_part,
     free_region,
+    grown,
     optimal_length,
 )
 from navopt.geometry.overlay import union
@@ -64,7 +67,7 @@ def measure(scenario: Scenario, cell: float | None = None) -> Measures:
     """Raises NoPathError if the goal cannot be reached from the start. `cell` is a grid map's
     cell side, for the finer raster of a large map."""
     blocked, region = _region(scenario)
-    pixels = Raster.pixels(scenario.bounds, RASTER, region)
+    pixels = Raster.pixels(scenario.bounds, RASTER, region, blocked)
     gx, gy, hx, hy = pixels.gx, pixels.gy, pixels.hx, pixels.hy
     clearance = np.maximum(pixels.clearance() - 0.5 * max(hx, hy), 0.0)  # centres to walls
     start, goal = (
@@ -102,7 +105,9 @@ def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> flo
     its error): the largest c at which a part of the bounds shrunk by c, less the obstacles
     buffered by c, comes within c of both start and goal. Connection is lost where two edges'
     buffers meet, at half their distance: the bisection's last interval is snapped to the least
-    such half-distance in it."""
+    such half-distance in it. The buffers are the reference's (optimum.grown: Willow Garage's
+    walls 0.3 s each against GEOS's 1.2 s); where one is over its limit (a spiky map,
+    optimum.TooCostly), the raster's `guess` stands."""
     xmin, ymin, xmax, ymax = scenario.bounds
     ends = shapely.points([scenario.start, scenario.goal])
 
@@ -110,18 +115,19 @@ def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> flo
         if 2 * c >= min(xmax - xmin, ymax - ymin):
             return False
         room = shapely.box(xmin + c, ymin + c, xmax - c, ymax - c)
-        parts = shapely.get_parts(
-            free_region(room, shapely.buffer(blocked, c, quad_segs=QUAD_SEGS))
-        )
+        parts = shapely.get_parts(free_region(room, grown(blocked, c)))
         near = shapely.distance(parts[:, None], ends[None, :]) <= c
         return bool(near.all(axis=1).any())
 
-    if joined(high):
-        return high
-    low = guess if joined(guess) else 0.0
-    for _ in range(EXACT_BISECTIONS):
-        c = 0.5 * (low + high)
-        low, high = (c, high) if joined(c) else (low, c)
+    try:
+        if joined(high):
+            return high
+        low = guess if joined(guess) else 0.0
+        for _ in range(EXACT_BISECTIONS):
+            c = 0.5 * (low + high)
+            low, high = (c, high) if joined(c) else (low, c)
+    except TooCostly:
+        return guess
     closing = _half_gaps(scenario, low, high)
     return float(closing.min()) if len(closing) else low
 
