@@ -295,6 +295,16 @@ def test_walls_thinner_than_a_pixel_still_block_the_raster():
     assert optimum <= found.shortest <= 1.02 * optimum
 
 
+def test_imported_bounds_are_on_the_grid_of_their_vertices():
+    """navigation2's depot is 604 × 307 pixels of 0.05 m: 30.2 × 15.35, not the float products
+    30.200000000000003 × 15.350000000000001, whose sliver beside the walls was a part of its own."""
+    depot = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "depot.yaml"
+    spec = import_map(depot, (19.236242957107923, 4.14122605627541), (1.2374, 0.2537))
+    assert spec["bounds"] == [0.0, 0.0, 30.2, 15.35]
+    walls = Scenario.from_dict(spec).obstacles  # the map's border walls end where its bounds do
+    assert (max(o.bounds[2] for o in walls), max(o.bounds[3] for o in walls)) == (30.2, 15.35)
+
+
 # -- bad files through the command line ---------------------------------------------------------
 
 BOMB = """<?xml version="1.0"?>

@@ -35,7 +35,7 @@ import shapely
 from navopt import limits, models
 from navopt.geometry.optimum import NoPathError
 from navopt.importers import geo, movingai, ros, svg
-from navopt.importers.base import MapError, MapShapes, clean_polygons
+from navopt.importers.base import MapError, MapShapes, clean_polygons, snap_grid, snapped
 from navopt.importers.fitting import measure
 from navopt.scenario import DEFAULT_WEIGHTS, Scenario, ScenarioError
 
@@ -99,6 +99,7 @@ def import_map(
     shapes: MapShapes = reader(path, resolution, **given)
     _check_coordinates(path, shapes)
     extent = _extent(path, shapes.bounds, bounds, margin)
+    extent = snapped(extent, snap_grid(extent))  # on the grid its obstacles are snapped to
     obstacles = clean_polygons(shapes.shapes, extent, path)
     if not obstacles:
         raise MapError(f"{path}: no shapes: the map has no obstacle")

@@ -52,6 +52,21 @@ def read_text(path: Path, limit: limits.Limit = limits.FILE_BYTES) -> str:
     return limits.read_text(path, MapError, limit)
 
 
+def snap_grid(bounds) -> float:
+    """The power-of-ten grid near PRECISION of the map's size that its vertices are snapped to."""
+    xmin, ymin, xmax, ymax = bounds
+    return 10.0 ** math.floor(math.log10(PRECISION * max(xmax - xmin, ymax - ymin)))
+
+
+def snapped(values, grid: float) -> tuple[float, ...]:
+    """`values` on the grid as GEOS snaps vertices to it, scaled by a power of ten and divided
+    back, so that 604 pixels of 0.05 give 30.2, not 30.200000000000003."""
+    if grid >= 1:
+        return tuple(round(v / grid) * grid for v in values)
+    scale = round(1 / grid)  # an exact power of ten
+    return tuple(round(v * scale) / scale for v in values)
+
+
 def repaired(shape: BaseGeometry, source: object) -> BaseGeometry:
     """The shape made valid (shapely.make_valid, keeping its area), refused as MapError naming
     `source` where that cuts it into more than limits.REPAIR_PARTS parts: a self-crossing ring
@@ -75,7 +90,7 @@ def clean_polygons(shapes: list[BaseGeometry], bounds, source: object) -> list[P
     sliver holes dropped."""
     xmin, ymin, xmax, ymax = bounds
     sliver = SLIVER * (xmax - xmin) * (ymax - ymin)
-    grid = 10.0 ** math.floor(math.log10(PRECISION * max(xmax - xmin, ymax - ymin)))
+    grid = snap_grid(bounds)
     areas = [part for shape in shapes for part in _polygonal(repaired(shape, source))]
     out = []
     for poly in _merged(areas, grid):
