@@ -233,16 +233,19 @@ def _region(
 @lru_cache(maxsize=4)
 def _union(obstacles_wkb: tuple[bytes, ...]) -> BaseGeometry:
     """The obstacles as one geometry: the same for every clearance asked of a map. Valid
-    obstacles that do not touch are their own union, as a map's importer leaves them: GEOS takes
-    8 s to unite one spiky polygon of 99,000 vertices, and 0.13 s for Willow Garage's 371
-    separate walls."""
+    obstacles that form a valid multipolygon (they meet at most at points) are their own union,
+    as a map's importer leaves them: GEOS takes 8 s to unite one spiky polygon of 99,000
+    vertices and 0.13 s for Willow Garage's 371 separate walls, whose validity as one
+    multipolygon takes 0.02 s (pairwise intersection tests of their boxes' overlaps, 0.08 s)."""
     obstacles = shapely.from_wkb(list(obstacles_wkb))
     obstacles = obstacles[~shapely.is_empty(obstacles)]
     polygons = (shapely.get_type_id(obstacles) == 3).all() and shapely.is_valid(obstacles).all()
+    if len(obstacles) == 1 and polygons:
+        return obstacles[0]
     if len(obstacles) and polygons:
-        first, second = shapely.STRtree(obstacles).query(obstacles, predicate="intersects")
-        if (first == second).all():
-            return obstacles[0] if len(obstacles) == 1 else shapely.multipolygons(obstacles)
+        joined = shapely.multipolygons(obstacles)
+        if shapely.is_valid(joined):
+            return joined
     return shapely.union_all(obstacles)
 
 
@@ -278,7 +281,7 @@ def grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     (benchmarks/reference_geometry.py). TooCostly where `affordable` says so."""
     affordable(obstacles, distance, f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
-    first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
+    first, second = _within(parts, 2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
     groups = connected_components(meets, directed=False)[1]
     alone = np.bincount(groups)[groups] == 1
@@ -294,6 +297,18 @@ def grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
     ]  # fmt: skip
     grown = shapely.get_parts(np.concatenate([np.asarray(g, dtype=object) for g in grown]))
     return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
+
+
+def _within(parts: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (i < j) of parts within `distance` of each other: of those whose boxes are,
+    measured on prepared copies (an index on their edges), half the time of an STRtree query
+    with that predicate on Willow Garage's walls (0.03 s against 0.06 s)."""
+    boxes = shapely.buffer(shapely.envelope(parts), distance, join_style="mitre")
+    first, second = shapely.STRtree(parts).query(boxes)
+    first, second = first[first < second], second[first < second]
+    shapely.prepare(parts)
+    near = shapely.dwithin(parts[first], parts[second], distance)
+    return first[near], second[near]
 
 
 def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
