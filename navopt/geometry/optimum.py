@@ -356,10 +356,9 @@ def free_region(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
         return room.difference(blocked)
     free = shapely.polygons(shapely.get_exterior_ring(room), holes=shapely.get_exterior_ring(parts))
     # Parts that touch twice enclose a pocket, a part of its own: then the overlay splits it.
-    first, second = shapely.STRtree(parts).query(parts, predicate="intersects")
-    if (first != second).any() and not shapely.is_valid(free):
-        return room.difference(blocked)
-    return free
+    # One validity check finds that faster than testing the parts pairwise (0.005 s against
+    # 0.13 s for Willow Garage's buffered walls, whose boxes overlap).
+    return free if shapely.is_valid(free) else room.difference(blocked)
 
 
 def _shrunk_box(bounds: tuple[float, ...], clearance: float) -> BaseGeometry:
