@@ -145,6 +145,13 @@ def test_a_map_without_room_is_refused_in_bounded_time(env2):
         draw_queries(env2, 3, 0, min_separation=100.0)
 
 
+def test_a_free_space_whose_buffer_is_over_its_limit_is_refused(env2, monkeypatch):
+    monkeypatch.setenv("NAVOPT_MAX_BUFFER_PAIRS", "1")
+    with pytest.raises(TuningError, match=r"the free space at clearance 0\.5: the obstacles' "
+                       r"buffer: .* over the limit of 1 \(raise with NAVOPT_MAX_BUFFER_PAIRS=N\)"):  # fmt: skip
+        draw_queries(env2, 3, 0, clearance=0.5)
+
+
 def test_query_files_csv_and_json(tmp_path):
     csv = tmp_path / "q.csv"
     csv.write_text("sx,sy,gx,gy\n2,2,38,38\n30,2,3,20\n")

@@ -274,12 +274,13 @@ def buffer_pairs(obstacles, distance: float) -> int:
     return int(pairs * max(1.0, spacing / (2 * distance)))
 
 
-def grown(obstacles: BaseGeometry, distance: float) -> BaseGeometry:
+def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> BaseGeometry:
     """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
     each other on its own: GEOS buffers a multipolygon as one, 0.33 s against 0.24 s for Willow
     Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles
-    (benchmarks/reference_geometry.py). TooCostly where `affordable` says so."""
-    affordable(obstacles, distance, f"the reference at clearance {distance / INFLATION:g}")
+    (benchmarks/reference_geometry.py). TooCostly where `affordable` says so, naming `what`
+    (by default the reference at the clearance `distance` circumscribes)."""
+    affordable(obstacles, distance, what or f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
     first, second = _within(parts, 2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)

@@ -21,7 +21,7 @@ import numpy as np
 import shapely
 
 from navopt import limits
-from navopt.geometry.optimum import INFLATION, QUAD_SEGS, free_region
+from navopt.geometry.optimum import INFLATION, TooCostly, free_region, grown
 from navopt.scenario import Scenario
 from navopt.tuning.errors import TuningError
 
@@ -44,8 +44,12 @@ class FreeSpace:
         room = shapely.box(xmin + clearance, ymin + clearance, xmax - clearance, ymax - clearance)
         blocked = shapely.union_all(np.asarray(scenario.obstacles, dtype=object))
         if clearance > 0 and not blocked.is_empty:
-            # circumscribed like navopt.geometry.optimum's, so the outline keeps c everywhere
-            blocked = shapely.buffer(blocked, clearance * INFLATION, quad_segs=QUAD_SEGS)
+            # the reference's buffer, circumscribed so that the outline keeps c everywhere
+            what = f"{scenario.source}: the free space at clearance {clearance:g}"
+            try:
+                blocked = grown(blocked, clearance * INFLATION, what)
+            except TooCostly as exc:
+                raise TuningError(str(exc)) from None
         self.scenario = scenario
         self.clearance = clearance
         self.parts = shapely.get_parts(free_region(room, blocked))
