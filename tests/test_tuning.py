@@ -147,8 +147,8 @@ def test_a_map_without_room_is_refused_in_bounded_time(env2):
 
 def test_a_free_space_whose_buffer_is_over_its_limit_is_refused(env2, monkeypatch):
     monkeypatch.setenv("NAVOPT_MAX_BUFFER_PAIRS", "1")
-    with pytest.raises(TuningError, match=r"the free space at clearance 0\.5: the obstacles' "
-                       r"buffer: .* over the limit of 1 \(raise with NAVOPT_MAX_BUFFER_PAIRS=N\)"):  # fmt: skip
+    why = r"the free space at clearance 0\.5: the obstacles' buffer: .* over the limit of 1 "
+    with pytest.raises(TuningError, match=why + r"\(raise with NAVOPT_MAX_BUFFER_PAIRS=N\)"):
         draw_queries(env2, 3, 0, clearance=0.5)
 
 
