@@ -295,16 +295,6 @@ def test_walls_thinner_than_a_pixel_still_block_the_raster():
     assert optimum <= found.shortest <= 1.02 * optimum
 
 
-def test_imported_bounds_are_on_the_grid_of_their_vertices():
-    """navigation2's depot is 604 × 307 pixels of 0.05 m: 30.2 × 15.35, not the float products
-    30.200000000000003 × 15.350000000000001, whose sliver beside the walls was a part of its own."""
-    depot = Path(__file__).resolve().parents[1] / "benchmarks" / "data" / "depot.yaml"
-    spec = import_map(depot, (19.236242957107923, 4.14122605627541), (1.2374, 0.2537))
-    assert spec["bounds"] == [0.0, 0.0, 30.2, 15.35]
-    walls = Scenario.from_dict(spec).obstacles  # the map's border walls end where its bounds do
-    assert (max(o.bounds[2] for o in walls), max(o.bounds[3] for o in walls)) == (30.2, 15.35)
-
-
 # -- bad files through the command line ---------------------------------------------------------
 
 BOMB = """<?xml version="1.0"?>
@@ -460,9 +450,10 @@ def test_a_ros_scenario_is_named_after_its_yaml_file(tmp_path):
         assert spec["name"] == stem
 
 
-def test_the_import_summary_shows_bounds_without_float_noise_and_the_json_keeps_them_exact(
-    tmp_path,
-):
+def test_imported_bounds_are_on_their_walls_grid_in_the_summary_and_the_json(tmp_path):
+    """navigation2's depot is 604 × 307 pixels of 0.05 m: bounds of 30.2 × 15.35, where its
+    walls end, not the float products 30.200000000000003 × 15.350000000000001, whose sliver
+    beside the walls was a part of its own (Willow Garage's, at stop 26)."""
     depot = Path(__file__).resolve().parent.parent / "benchmarks" / "data" / "depot.yaml"
     out = tmp_path / "depot.json"
     res = runner.invoke(
@@ -470,6 +461,9 @@ def test_the_import_summary_shows_bounds_without_float_noise_and_the_json_keeps_
     )
     assert res.exit_code == 0, res.output
     assert "bounds [0, 0, 30.2, 15.35]," in res.stdout and "000000" not in res.stdout
-    assert json.loads(out.read_text())["bounds"][2] == 604 * 0.05 == 30.200000000000003
+    spec = json.loads(out.read_text())
+    assert spec["bounds"] == [0.0, 0.0, 30.2, 15.35] and 604 * 0.05 == 30.200000000000003
+    walls = Scenario.from_dict(spec).obstacles
+    assert (max(o.bounds[2] for o in walls), max(o.bounds[3] for o in walls)) == (30.2, 15.35)
     res = runner.invoke(app, ["validate", str(out)])
     assert "30.2×15.35 workspace" in res.stdout and "start (19.2, 4.1) → goal (2, 2)" in res.stdout
