@@ -295,6 +295,13 @@ def test_walls_thinner_than_a_pixel_still_block_the_raster():
     assert optimum <= found.shortest <= 1.02 * optimum
 
 
+def test_a_bottleneck_whose_exact_buffers_are_over_their_limit_keeps_the_rasters(monkeypatch):
+    sc = rooms()
+    monkeypatch.setenv("NAVOPT_MAX_BUFFER_PAIRS", "1")
+    found = measure_map(sc)  # the exact bisection's buffers are refused: no error
+    assert found.bottleneck != 1.0 and found.bottleneck == pytest.approx(1.0, abs=2 * 200 / RASTER)
+
+
 # -- bad files through the command line ---------------------------------------------------------
 
 BOMB = """<?xml version="1.0"?>

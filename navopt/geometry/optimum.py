@@ -302,7 +302,7 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
 
 def _within(parts: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
     """The pairs (i < j) of parts within `distance` of each other: of those whose boxes are,
-    measured on prepared copies (an index on their edges), half the time of an STRtree query
+    measured on the parts prepared (an index on their edges), half the time of an STRtree query
     with that predicate on Willow Garage's walls (0.03 s against 0.06 s)."""
     boxes = shapely.buffer(shapely.envelope(parts), distance, join_style="mitre")
     first, second = shapely.STRtree(parts).query(boxes)

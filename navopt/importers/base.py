@@ -59,12 +59,12 @@ def snap_grid(bounds) -> float:
 
 
 def snapped(values, grid: float) -> tuple[float, ...]:
-    """`values` on the grid as GEOS snaps vertices to it, scaled by a power of ten and divided
-    back, so that 604 pixels of 0.05 give 30.2, not 30.200000000000003."""
+    """`values` on the grid as GEOS snaps vertices to it (scaled by a power of ten, rounded half
+    up, divided back), so that 604 pixels of 0.05 give 30.2, not 30.200000000000003."""
     if grid >= 1:
-        return tuple(round(v / grid) * grid for v in values)
+        return tuple(math.floor(v / grid + 0.5) * grid for v in values)
     scale = round(1 / grid)  # an exact power of ten
-    return tuple(round(v * scale) / scale for v in values)
+    return tuple(math.floor(v * scale + 0.5) / scale for v in values)
 
 
 def repaired(shape: BaseGeometry, source: object) -> BaseGeometry:
