@@ -282,7 +282,7 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
     (by default the reference at the clearance `distance` circumscribes)."""
     affordable(obstacles, distance, what or f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
-    first, second = _within(parts, 2 * distance)
+    first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
     groups = connected_components(meets, directed=False)[1]
     alone = np.bincount(groups)[groups] == 1
@@ -298,18 +298,6 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
     ]  # fmt: skip
     grown = shapely.get_parts(np.concatenate([np.asarray(g, dtype=object) for g in grown]))
     return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
-
-
-def _within(parts: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
-    """The pairs (i < j) of parts within `distance` of each other: of those whose boxes are,
-    measured on the parts prepared (an index on their edges), half the time of an STRtree query
-    with that predicate on Willow Garage's walls (0.03 s against 0.06 s)."""
-    boxes = shapely.buffer(shapely.envelope(parts), distance, join_style="mitre")
-    first, second = shapely.STRtree(parts).query(boxes)
-    first, second = first[first < second], second[first < second]
-    shapely.prepare(parts)
-    near = shapely.dwithin(parts[first], parts[second], distance)
-    return first[near], second[near]
 
 
 def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
@@ -357,8 +345,8 @@ def free_region(room: BaseGeometry, blocked: BaseGeometry) -> BaseGeometry:
         return room.difference(blocked)
     free = shapely.polygons(shapely.get_exterior_ring(room), holes=shapely.get_exterior_ring(parts))
     # Parts that touch twice enclose a pocket, a part of its own: then the overlay splits it.
-    # One validity check finds that faster than testing the parts pairwise (0.005 s against
-    # 0.13 s for Willow Garage's buffered walls, whose boxes overlap).
+    # One validity check finds that faster than testing the parts pairwise where their boxes
+    # overlap (Willow Garage's buffered walls, apart: 0.005 s against 0.13 s, ad hoc).
     return free if shapely.is_valid(free) else room.difference(blocked)
 
 
