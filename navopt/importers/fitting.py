@@ -106,8 +106,8 @@ def _exact_widest(scenario: Scenario, blocked, guess: float, high: float) -> flo
     buffered by c, comes within c of both start and goal. Connection is lost where two edges'
     buffers meet, at half their distance: the bisection's last interval is snapped to the least
     such half-distance in it. The buffers are the reference's (optimum.grown: Willow Garage's
-    walls 0.3 s each against GEOS's 1.2 s); where one is over its limit (a spiky map,
-    optimum.TooCostly), the raster's `guess` stands."""
+    walls at 0.2 m 1.0 s against GEOS's 1.3 s, its `measure` 16 -> 12 s, ad hoc); where one
+    is over its limit (a spiky map, optimum.TooCostly), the raster's `guess` stands."""
     xmin, ymin, xmax, ymax = scenario.bounds
     ends = shapely.points([scenario.start, scenario.goal])
 
