@@ -492,17 +492,23 @@ def _search(xy, tri, across, entry, bends, pinches, fan_start, fan, start_tris, 
             else:
                 q.push(f, np.inf, root, _FINAL, 0, 0.0, 0.0, 0.0, 0.0, g)
         else:
-            _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches,
-                    gx, gy, tol, best)  # fmt: skip
+            while t >= 0:  # along a chain of single successors
+                t, k, lx, ly, rx, ry = _expand(
+                    q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches,
+                    goal_in, gx, gy, tol, best,
+                )  # fmt: skip
     return False, -1, bend
 
 
 @numba.njit(cache=True)
-def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches, gx, gy,
-            tol, best):  # fmt: skip
+def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pinches, goal_in,
+            gx, gy, tol, best):  # fmt: skip
     """Project the interval l–r, seen from o, through triangle t (entered by edge k, from its
     vertex a to b, so that a is on the left) onto its other edges, and queue the bends at the
-    vertices o sees there that no successor has as its own end."""
+    vertices o sees there that no successor has as its own end. Where that leaves one interval
+    and no bend, outside the goal's triangle, the interval is returned (its triangle, entry edge
+    and ends) for the caller to expand at once rather than queued: it is the only successor,
+    and its f is no less (Polyanya's intermediate pruning). Else the triangle returned is −1."""
     a, b, c = tri[t, k], tri[t, (k + 1) % 3], tri[t, (k + 2) % 3]
     ax, ay, bx, by, cx, cy = xy[a, 0], xy[a, 1], xy[b, 0], xy[b, 1], xy[c, 0], xy[c, 1]
     e_bc, e_ca = (k + 1) % 3, (k + 2) % 3
@@ -512,42 +518,54 @@ def _expand(q, root, ox, oy, t, k, lx, ly, rx, ry, g, xy, tri, across, entry, pi
     side_r = _side(ox, oy, rx, ry, cx, cy, tol)
     # Which ends a successor takes over (it opens them when expanded), so they wait for it.
     a_waits = b_waits = c_left_waits = c_right_waits = c_seen = False
+    # The successors: up to two intervals, each its triangle, entry edge and ends.
+    u1 = u2 = -1
+    e1 = e2 = 0
+    l1x = l1y = r1x = r1y = l2x = l2y = r2x = r2y = 0.0
     if side_l > 0:  # both rays cross b–c
-        hx, hy = _hit(ox, oy, lx, ly, bx, by, cx, cy)
-        jx, jy = (bx, by) if right_is_b else _hit(ox, oy, rx, ry, bx, by, cx, cy)
-        _push_interval(q, root, across[t, e_bc], entry[t, e_bc], hx, hy, jx, jy, g, ox, oy, gx, gy)
-        b_waits = right_is_b and across[t, e_bc] >= 0
+        l1x, l1y = _hit(ox, oy, lx, ly, bx, by, cx, cy)
+        r1x, r1y = (bx, by) if right_is_b else _hit(ox, oy, rx, ry, bx, by, cx, cy)
+        u1, e1 = across[t, e_bc], entry[t, e_bc]
+        b_waits = right_is_b and u1 >= 0
     elif side_r < 0:  # both rays cross c–a
-        hx, hy = (ax, ay) if left_is_a else _hit(ox, oy, lx, ly, cx, cy, ax, ay)
-        jx, jy = _hit(ox, oy, rx, ry, cx, cy, ax, ay)
-        _push_interval(q, root, across[t, e_ca], entry[t, e_ca], hx, hy, jx, jy, g, ox, oy, gx, gy)
-        a_waits = left_is_a and across[t, e_ca] >= 0
+        l1x, l1y = (ax, ay) if left_is_a else _hit(ox, oy, lx, ly, cx, cy, ax, ay)
+        r1x, r1y = _hit(ox, oy, rx, ry, cx, cy, ax, ay)
+        u1, e1 = across[t, e_ca], entry[t, e_ca]
+        a_waits = left_is_a and u1 >= 0
     else:  # c lies in the cone
         c_seen = True
         if side_r > 0:
-            jx, jy = (bx, by) if right_is_b else _hit(ox, oy, rx, ry, bx, by, cx, cy)
-            _push_interval(q, root, across[t, e_bc], entry[t, e_bc], cx, cy, jx, jy, g,
-                           ox, oy, gx, gy)  # fmt: skip
-            b_waits = right_is_b and across[t, e_bc] >= 0
-            c_left_waits = across[t, e_bc] >= 0
+            l1x, l1y = cx, cy
+            r1x, r1y = (bx, by) if right_is_b else _hit(ox, oy, rx, ry, bx, by, cx, cy)
+            u1, e1 = across[t, e_bc], entry[t, e_bc]
+            b_waits = right_is_b and u1 >= 0
+            c_left_waits = u1 >= 0
         if side_l < 0:
-            hx, hy = (ax, ay) if left_is_a else _hit(ox, oy, lx, ly, cx, cy, ax, ay)
-            _push_interval(q, root, across[t, e_ca], entry[t, e_ca], hx, hy, cx, cy, g,
-                           ox, oy, gx, gy)  # fmt: skip
-            a_waits = left_is_a and across[t, e_ca] >= 0
-            c_right_waits = across[t, e_ca] >= 0
+            l2x, l2y = (ax, ay) if left_is_a else _hit(ox, oy, lx, ly, cx, cy, ax, ay)
+            r2x, r2y = cx, cy
+            u2, e2 = across[t, e_ca], entry[t, e_ca]
+            a_waits = left_is_a and u2 >= 0
+            c_right_waits = u2 >= 0
+    bent = False
     if left_is_a and not a_waits:
-        _push_bend(q, root, ox, oy, g, a, _LEFT, xy, gx, gy, best, tol)
+        bent |= _push_bend(q, root, ox, oy, g, a, _LEFT, xy, gx, gy, best, tol)
     if right_is_b and not b_waits:
-        _push_bend(q, root, ox, oy, g, b, _RIGHT, xy, gx, gy, best, tol)
+        bent |= _push_bend(q, root, ox, oy, g, b, _RIGHT, xy, gx, gy, best, tol)
     # A vertex inside the cone is a bend only where the outline passes it twice: a path goes
     # straight on through it into the triangles beyond. Elsewhere a turn there is not taut
     # (the successor on its other side turns there if one should), and opening it anyway made
     # millions of nodes on a street grid.
     if c_seen and pinches[c] and not c_left_waits:
-        _push_bend(q, root, ox, oy, g, c, _LEFT, xy, gx, gy, best, tol)
+        bent |= _push_bend(q, root, ox, oy, g, c, _LEFT, xy, gx, gy, best, tol)
     if c_seen and pinches[c] and not c_right_waits:
-        _push_bend(q, root, ox, oy, g, c, _RIGHT, xy, gx, gy, best, tol)
+        bent |= _push_bend(q, root, ox, oy, g, c, _RIGHT, xy, gx, gy, best, tol)
+    if u1 < 0:  # the one successor, if any, in the second slot
+        u1, e1, l1x, l1y, r1x, r1y, u2 = u2, e2, l2x, l2y, r2x, r2y, -1
+    if u1 >= 0 and u2 < 0 and not bent and not goal_in[u1]:
+        return u1, e1, l1x, l1y, r1x, r1y
+    _push_interval(q, root, u1, e1, l1x, l1y, r1x, r1y, g, ox, oy, gx, gy)
+    _push_interval(q, root, u2, e2, l2x, l2y, r2x, r2y, g, ox, oy, gx, gy)
+    return -1, 0, 0.0, 0.0, 0.0, 0.0
 
 
 @numba.njit(cache=True)
@@ -629,8 +647,9 @@ def _push_bend(q, root, ox, oy, g, v, side, xy, gx, gy, best, tol):
     vx, vy = xy[v, 0], xy[v, 1]
     gv = g + np.hypot(vx - ox, vy - oy)
     if gv > best[v] + tol:
-        return  # reached by a shorter way already
+        return False  # reached by a shorter way already
     q.push(gv + np.hypot(gx - vx, gy - vy), gv, root, _BEND, side, float(v), 0.0, 0.0, 0.0, g)
+    return True
 
 
 @numba.experimental.jitclass(
