@@ -270,32 +270,47 @@ def buffer_pairs(obstacles, distance: float) -> int:
         return 0
     tree = cKDTree(xy)
     pairs = (int(tree.count_neighbors(tree, 2 * distance)) - len(xy)) // 2
-    spacing = float(np.sum(shapely.length(obstacles))) / len(xy)
-    return int(pairs * max(1.0, spacing / (2 * distance)))
+    return int(pairs * max(1.0, _spacing(obstacles) / (2 * distance)))
+
+
+def _spacing(obstacles) -> float:
+    """The mean distance between the outline's consecutive vertices."""
+    count = int(np.sum(shapely.get_num_coordinates(obstacles)))
+    return float(np.sum(shapely.length(obstacles))) / max(count, 1)
 
 
 def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> BaseGeometry:
     """The obstacles buffered by `distance`, each group of parts that lie within 2·distance of
     each other on its own: GEOS buffers a multipolygon as one, 0.33 s against 0.24 s for Willow
     Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles
-    (benchmarks/reference_geometry.py). TooCostly where `affordable` says so, naming `what`
-    (by default the reference at the clearance `distance` circumscribes)."""
+    (benchmarks/reference_geometry.py). Beyond the outline's mean vertex spacing a group's
+    parts are buffered one by one and united, the same region: GEOS's buffer of them as one then
+    nodes every offset curve that crosses another, navigation2's depot at 0.41 m 0.38 against
+    0.22 s; below it, uniting costs more (Willow at 0.05 m, 0.26 against 0.38 s). TooCostly
+    where `affordable` says so, naming `what` (by default the reference at the clearance
+    `distance` circumscribes)."""
     affordable(obstacles, distance, what or f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
     first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
     groups = connected_components(meets, directed=False)[1]
     alone = np.bincount(groups)[groups] == 1
-    holed = alone & (shapely.get_num_interior_rings(parts) > 0)
+    one_by_one = distance > _spacing(parts)
+    single = alone | one_by_one
+    holed = single & (shapely.get_num_interior_rings(parts) > 0)
+    each = np.empty(len(parts), dtype=object)
+    each[single & ~holed] = shapely.buffer(parts[single & ~holed], distance, quad_segs=QUAD_SEGS)
+    each[holed] = [_dilated(p, distance) for p in parts[holed]]
     labels = groups[~alone]
     order = np.argsort(labels, kind="stable")
-    bunches = np.split(parts[~alone][order], np.flatnonzero(np.diff(labels[order])) + 1)
-    grown = [
-        shapely.buffer(parts[alone & ~holed], distance, quad_segs=QUAD_SEGS),
-        [_dilated(p, distance) for p in parts[holed]],
-        [shapely.buffer(shapely.multipolygons(b), distance, quad_segs=QUAD_SEGS)
-         for b in bunches if len(b)],
-    ]  # fmt: skip
+    members = np.split(np.flatnonzero(~alone)[order], np.flatnonzero(np.diff(labels[order])) + 1)
+    grown = [each[alone]] + [
+        [shapely.union_all(each[m])]
+        if one_by_one
+        else [shapely.buffer(shapely.multipolygons(parts[m]), distance, quad_segs=QUAD_SEGS)]
+        for m in members
+        if len(m)
+    ]
     grown = shapely.get_parts(np.concatenate([np.asarray(g, dtype=object) for g in grown]))
     return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
 
