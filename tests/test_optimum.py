@@ -955,6 +955,25 @@ def test_a_wall_with_pockets_grows_as_geos_buffers_it():
         assert shapely.symmetric_difference(grown, whole).area < 1e-12
 
 
+def test_parts_near_each_other_are_paired_whether_large_or_small():
+    """The grouping's pairs (optimum._near: large parts queried, small ones in the tree) are
+    exactly those GEOS finds within the distance, between large and small parts alike."""
+    from navopt.geometry import optimum
+
+    rng = np.random.default_rng(3)
+    small = [shapely.box(x, y, x + 0.5, y + 0.5) for x, y in rng.uniform(0, 20, (60, 2))]
+    large = [shapely.Point(x, y).buffer(1.5, quad_segs=100) for x, y in rng.uniform(0, 20, (4, 2))]
+    parts = np.array(small + large, dtype=object)
+    assert (shapely.get_num_coordinates(parts) > optimum._LARGE_PART).sum() == 4
+    for distance in (0.1, 1.0, 3.0):
+        first, second = optimum._near(parts, distance)
+        found = set(zip(first.tolist(), second.tolist(), strict=True))
+        i, j = np.meshgrid(range(len(parts)), range(len(parts)), indexing="ij")
+        near = shapely.dwithin(parts[i.ravel()], parts[j.ravel()], distance)
+        pairs = zip(i.ravel()[near].tolist(), j.ravel()[near].tolist(), strict=True)
+        assert found == set(pairs)
+
+
 def test_separate_obstacles_are_their_own_union():
     """Valid obstacles that do not touch are united without GEOS's overlay, to the same region;
     two that touch are united by it into one."""

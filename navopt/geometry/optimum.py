@@ -52,6 +52,8 @@ INFLATION = 1.0 / math.cos(3 * math.pi / (8 * QUAD_SEGS))
 # Relative shrink of the clearance a path is compared at, so that rounding never puts the path's
 # own nearest point inside the buffered outline (against_optimum).
 _MARGIN = 1e-9
+# Vertices of a part that `_near` queries rather than puts in the tree.
+_LARGE_PART = 256
 
 
 class NoPathError(ValueError):
@@ -291,7 +293,7 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
     `distance` circumscribes)."""
     affordable(obstacles, distance, what or f"the reference at clearance {distance / INFLATION:g}")
     parts = shapely.get_parts(obstacles)
-    first, second = shapely.STRtree(parts).query(parts, predicate="dwithin", distance=2 * distance)
+    first, second = _near(parts, 2 * distance)
     meets = coo_matrix((np.ones(len(first)), (first, second)), shape=(len(parts),) * 2)
     groups = connected_components(meets, directed=False)[1]
     alone = np.bincount(groups)[groups] == 1
@@ -313,6 +315,18 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
     ]
     grown = shapely.get_parts(np.concatenate([np.asarray(g, dtype=object) for g in grown]))
     return grown[0] if len(grown) == 1 else shapely.multipolygons(grown)
+
+
+def _near(parts: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of parts within `distance` of each other, in both orders. STRtree's query
+    prepares the geometries it is given, not the tree's, so the large parts are queried against
+    all and the rest among themselves: Willow Garage's outer wall, most of its 17,000 vertices,
+    takes 0.10 s as a tree geometry against its 370 other walls and 0.016 s as a query."""
+    large = shapely.get_num_coordinates(parts) > _LARGE_PART
+    big, small = np.flatnonzero(large), np.flatnonzero(~large)
+    a, b = shapely.STRtree(parts).query(parts[big], predicate="dwithin", distance=distance)
+    c, d = shapely.STRtree(parts[small]).query(parts[small], predicate="dwithin", distance=distance)
+    return np.concatenate([big[a], b, small[c]]), np.concatenate([b, big[a], small[d]])
 
 
 def _dilated(polygon: BaseGeometry, distance: float) -> BaseGeometry:
