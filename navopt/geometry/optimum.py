@@ -287,8 +287,9 @@ def grown(obstacles: BaseGeometry, distance: float, what: str | None = None) -> 
     Garage's walls at 0.05 m, 23 s against 0.6 s for the 512² tiling's 18,672 obstacles
     (benchmarks/reference_geometry.py). Beyond the outline's mean vertex spacing a group's
     parts are buffered one by one and united, the same region: GEOS's buffer of them as one then
-    nodes every offset curve that crosses another, navigation2's depot at 0.41 m 0.38 against
-    0.22 s; below it, uniting costs more (Willow at 0.05 m, 0.26 against 0.38 s). TooCostly
+    nodes every offset curve that crosses another, navigation2's depot at 0.41 m 0.51 against
+    0.23 s (benchmarks/reference_geometry.py); below it, uniting costs more (Willow at 0.05 m,
+    0.26 against 0.38 s, measured ad hoc). TooCostly
     where `affordable` says so, naming `what` (by default the reference at the clearance
     `distance` circumscribes)."""
     affordable(obstacles, distance, what or f"the reference at clearance {distance / INFLATION:g}")
