@@ -928,6 +928,8 @@ def test_obstacles_grown_group_by_group_are_the_buffer_of_them_all():
 
     s = _depot()
     union = optimum._union(tuple(shapely.to_wkb(s.obstacles)))
+    # Both ways of buffering a group: as one (below the vertex spacing) and part by part.
+    assert 0.06 < optimum._spacing(union) < 0.3
     for d in (0.02, 0.06, 0.3):
         grown = optimum.grown(union, d)
         whole = shapely.buffer(union, d, quad_segs=QUAD_SEGS)
