@@ -92,7 +92,7 @@ def main() -> None:
         for c in map(float, args.clearances.split(",")):
             r = c * optimum.INFLATION
             pairs = optimum.buffer_pairs(union, r)
-            within = pairs <= optimum.limits.BUFFER_PAIRS.default
+            within = pairs <= optimum.limits.BUFFER_PAIRS.get(SystemExit)  # as grown decides
             grown = best(k, optimum.grown, union, r) if within else None
             row(s.name, f"buffer {c:g}", best(k, plain_buffer, union, r), grown,
                 f"pairs {pairs:,}")  # fmt: skip
