@@ -110,7 +110,7 @@ class MapTuningProblem(Problem):
 def _optimum(case: Scenario, k: int) -> float:
     try:
         length = optimal_length(case, 0.0)
-    except ValueError as exc:  # NoPathError: the goal is walled off from the start
+    except ValueError as exc:  # NoPathError (walled off), or TooCostly (a robot's buffer)
         raise TuningError(f"{case.source}: query {k}: {exc}") from None
     if not length > 0:
         raise TuningError(f"{case.source}: query {k}: the start is the goal")
