@@ -911,6 +911,25 @@ def test_a_query_does_not_depend_on_the_queries_before(monkeypatch):
     optimum._region.cache_clear()
 
 
+def test_queries_on_one_map_share_its_triangulation(monkeypatch):
+    """Without clearance nothing of a region is the goal's, so queries with other starts and
+    goals on one map (a tuning's training queries) triangulate it once, and each still gets its
+    own optimum."""
+    from navopt.geometry import optimum
+
+    meshed = []
+    real = mesh_search.triangulate
+    monkeypatch.setattr(mesh_search, "triangulate", lambda r: meshed.append(1) or real(r))
+    optimum._solve.cache_clear()
+    optimum._region.cache_clear()
+    goals = [(35, 35), (35, 5), (5, 35)]
+    lengths = [optimal_length(scenario([WALL], goal=g)) for g in goals]
+    assert len(meshed) == 1
+    assert lengths[1] == pytest.approx(over_wall(0))
+    assert lengths[2] == pytest.approx(30)
+    assert lengths[0] == pytest.approx(math.hypot(14, 25) + math.hypot(16, 5))
+
+
 def test_a_goal_in_sight_needs_no_mesh(monkeypatch):
     """A path's last point near the goal (the gap `against_optimum` measures) sees it: the
     straight segment is the answer, and nothing is triangulated for it."""

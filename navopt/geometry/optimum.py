@@ -158,7 +158,8 @@ def _solve(
     clearance: float,
     arrival: float,
 ) -> OptimalPath:
-    region = _region(bounds, goal, obstacles_wkb, clearance, arrival)
+    # Only the arrival disc is the goal's: without it, every query on the map shares a region.
+    region = _region(bounds, goal if arrival > 0 else None, obstacles_wkb, clearance, arrival)
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, region, clearance)
     path = region.shortest_path(start, goal, _guide(bounds, start, goal, obstacles_wkb, clearance))
@@ -191,7 +192,8 @@ def _guide(bounds, start, goal, obstacles_wkb, clearance) -> np.ndarray | None:
 @dataclass(frozen=True)
 class _Region:
     """The free region of one clearance and what searches it: what every start shares
-    (against_optimum asks from the scenario's start and from a path's last point). At clearance
+    (against_optimum asks from the scenario's start and from a path's last point), and without
+    an arrival disc every goal too (a tuning's training queries on one map). At clearance
     0 that is its triangulation; above, the coarse outline of navopt.geometry.arcs, as the
     buffer's arcs would multiply the mesh's vertices by nine and the search's nodes by twenty."""
 
@@ -210,7 +212,7 @@ class _Region:
 @lru_cache(maxsize=16)
 def _region(
     bounds: tuple[float, ...],
-    goal: tuple[float, float],
+    goal: tuple[float, float] | None,
     obstacles_wkb: tuple[bytes, ...],
     clearance: float,
     arrival: float,
