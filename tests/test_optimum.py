@@ -455,6 +455,100 @@ def test_random_rectangles_with_clearance_match_the_unpruned_graph(s):
     assert result.length == pytest.approx(unpruned_length(s, 0.8), rel=1e-9)
 
 
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    rectangles_scenario(most=8),
+    st.sampled_from([0.3, 1.0]),
+    st.sampled_from([0.0, 0.5]),
+    st.floats(0.5, 3.0),
+)
+def test_a_known_path_length_changes_no_optimum(s, c, arrival, factor):
+    """`within` leaves out the obstacles no path of that length comes near, and the optimum is
+    the whole region's: from the start, from a point on the way (a path's last point), and for
+    a `within` below the optimum (a wrong one, found out and searched again in full)."""
+    try:
+        whole = shortest_path(s, c, arrival=arrival)
+    except ValueError:
+        assume(False)
+    within = whole.length * factor
+    assert shortest_path(s, c, arrival=arrival, within=within).length == pytest.approx(
+        whole.length, rel=1e-12
+    )
+    if len(whole.points) > 2:
+        on_the_way = tuple((whole.points[1] + whole.points[2]) / 2)
+        try:
+            rest = shortest_path(s, c, on_the_way, arrival=arrival)
+        except ValueError:  # a chord's midpoint, rounded into the outline
+            with pytest.raises(ValueError):
+                shortest_path(s, c, on_the_way, arrival=arrival, within=within)
+            return
+        informed = shortest_path(s, c, on_the_way, arrival=arrival, within=within)
+        assert informed.length == pytest.approx(rest.length, rel=1e-12)
+
+
+def test_judging_a_path_searches_each_optimum_once(monkeypatch):
+    """The optimum at clearance 0 that guides the search at the path's clearance is the one
+    judging found before, from the cache, not searched again."""
+    from navopt.geometry import optimum
+
+    searched = []
+    real = mesh_search.shortest_path
+
+    def counted(mesh, start, goal):
+        searched.append((id(mesh), tuple(start), tuple(goal)))
+        return real(mesh, start, goal)
+
+    monkeypatch.setattr(mesh_search, "shortest_path", counted)
+    s = Scenario.load(SCENARIOS / "env2.json")
+    path = shortest_path(s, 1.0).points
+    optimum._solve.cache_clear()
+    searched.clear()
+    out = against_optimum(s, path, 1.0, arrived=True)
+    assert 1 <= out["length_ratio_same_clearance"] < 1.001
+    assert searched and len(set(searched)) == len(searched)
+
+
+def test_a_known_path_length_that_is_wrong_is_found_out():
+    """A `within` far below the optimum keeps only the wall across the way, so the search
+    without the bars beyond its ends finds a path round the wall alone, shorter than `within`
+    allows: the whole region is then searched, and the optimum is the one round the bars."""
+    wall = [[19, 10], [21, 10], [21, 30], [19, 30]]
+    bars = [[[15, 30.2], [25, 30.2], [25, 32], [15, 32]], [[15, 8], [25, 8], [25, 9.8], [15, 9.8]]]
+    s = scenario([wall, *bars], start=(5, 20), goal=(35, 20))
+    whole = shortest_path(s, 0.3, arrival=0.5)
+    assert whole.length > 2 * math.hypot(10, 12) + 10  # round a bar, not the wall alone
+    informed = shortest_path(s, 0.3, arrival=0.5, within=whole.length / 2)
+    assert informed.length == pytest.approx(whole.length, rel=1e-12)
+
+
+def test_a_known_path_length_leaves_out_and_cuts_the_obstacles_far_from_it(monkeypatch):
+    """A short query beside a large round obstacle (401 vertices) and a far square: the square
+    is left out of what is buffered, the round one cut to the ellipse, and the optimum is the
+    same."""
+    from navopt.geometry import optimum
+
+    buffered = []
+    real = optimum.grown
+    monkeypatch.setattr(optimum, "grown", lambda o, d, *a: buffered.append(o) or real(o, d, *a))
+    disc = shapely.Point(10, 14).buffer(5, quad_segs=100).exterior.coords[:-1]
+    s = scenario(
+        [
+            [[9, 3], [11, 3], [11, 7], [9, 7]],
+            [list(p) for p in disc],
+            [[30, 30], [32, 30], [32, 32]],
+        ],
+        start=(5, 5),
+        goal=(15, 5),
+    )
+    whole = shortest_path(s, 0.5, arrival=0.5)
+    informed = shortest_path(s, 0.5, arrival=0.5, within=whole.length * 1.1)
+    assert informed.length == pytest.approx(whole.length, rel=1e-12)
+    kept = shapely.get_parts(buffered[-1])
+    assert len(kept) == 2  # the square on the way and a piece of the disc
+    assert shapely.get_num_coordinates(kept).max() < 100
+    assert not shapely.intersects(kept, shapely.box(29, 29, 33, 33)).any()
+
+
 TOL = 0.5  # the navigator's default: a path "reaches" the goal within this distance
 
 
@@ -642,10 +736,11 @@ def _region_of(s: Scenario, c: float):
 
     return optimum._region(
         tuple(map(float, s.bounds)),
-        tuple(map(float, s.goal)),
+        tuple(map(float, s.goal)) if c > 0 else None,
         tuple(shapely.to_wkb(s.obstacles)),
         c,
         s.tolerance if c > 0 else 0.0,
+        None,
     )
 
 
@@ -797,9 +892,9 @@ def test_a_path_that_is_its_start_alone_has_no_reference_at_its_clearance(monkey
     asked = []
     real = shortest_path
 
-    def counted(scenario, clearance=0.0, start=None, *, arrival=0.0):
+    def counted(scenario, clearance=0.0, start=None, **kwargs):
         asked.append(clearance)
-        return real(scenario, clearance, start, arrival=arrival)
+        return real(scenario, clearance, start, **kwargs)
 
     monkeypatch.setattr("navopt.geometry.optimum.shortest_path", counted)
     out = against_optimum(s, np.array([s.start]), 1.5, arrived=False)

@@ -15,7 +15,11 @@ quanta, not 1; a chord spanning φ dips to r·cos(φ / 2), hence
 INFLATION = 1 / cos(3π / (8·QUAD_SEGS)). The optimum then exceeds the true one, which follows
 circular arcs, by at most what the 0.27 % larger radius adds. Those arcs are most of the buffered
 region's vertices; navopt.geometry.arcs searches it with most of them left out first, guided by
-the optimum at clearance 0, and gives the same optimum.
+the optimum at clearance 0, and gives the same optimum. A judged path's own length bounds the
+optimum at its clearance, and the obstacles that no path so short comes near (outside the ellipse
+with start and goal as foci, as informed RRT* samples: Gammell, Srinivasa and Barfoot, IROS 2014)
+are left out of that region; the optimum found is checked to lie inside, where the region is the
+same.
 
 Start and goal must lie in that free region: one closer than c to an obstacle (or within the
 buffer's 0.27 % overshoot) or to a wall raises `ValueError` rather than silently leaving the start
@@ -75,13 +79,25 @@ class OptimalPath:
 
 
 def shortest_path(
-    scenario: Scenario, clearance: float = 0.0, start=None, *, arrival: float = 0.0
+    scenario: Scenario,
+    clearance: float = 0.0,
+    start=None,
+    *,
+    arrival: float = 0.0,
+    within: float = math.inf,
 ) -> OptimalPath:
     """The shortest path inside the bounds that keeps at least `clearance` from obstacles and walls
     (touching them when `clearance` is 0), from `start` (default: the scenario's) to the goal.
     Within `arrival` of the goal the clearance is waived (only the obstacles themselves block):
     a robot that comes that close has arrived, and a goal nearer than `clearance` to an obstacle
-    is still reachable. Results are cached per scenario data, start, clearance and arrival."""
+    is still reachable. Results are cached per scenario data, start, clearance, arrival and
+    `within`.
+
+    `within` is the length of a path the caller knows, from the scenario's start through `start`
+    to the goal: above clearance 0, where a query's region is its own anyway, the obstacles that
+    no path so short can come near are left out of it (`_Ellipse`). The result is the same, as
+    the optimum found is checked to be that short; if it is not (a `within` that was wrong), the
+    whole region is searched."""
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
@@ -92,8 +108,11 @@ def shortest_path(
         tuple(map(float, scenario.goal)),
         obstacles_wkb,
     )
+    ellipse = None
+    if clearance > 0 and math.isfinite(within):
+        ellipse = _Ellipse(tuple(map(float, scenario.start)), key[2], float(within))
     with _cycles_uncollected():
-        return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0)
+        return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0, ellipse)
 
 
 @contextmanager
@@ -157,12 +176,19 @@ def _solve(
     obstacles_wkb: tuple[bytes, ...],
     clearance: float,
     arrival: float,
+    ellipse: _Ellipse | None,
 ) -> OptimalPath:
+    """The optimum (shortest_path's); every call passes all arguments in place, as lru_cache
+    keys a call by how its arguments are passed."""
     # Only the arrival disc is the goal's: without it, every query on the map shares a region.
-    region = _region(bounds, goal if arrival > 0 else None, obstacles_wkb, clearance, arrival)
+    region = _region(
+        bounds, goal if arrival > 0 else None, obstacles_wkb, clearance, arrival, ellipse
+    )
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, region, clearance)
     path = region.shortest_path(start, goal, _guide(bounds, start, goal, obstacles_wkb, clearance))
+    if ellipse is not None and path is not None and not ellipse.holds(path):
+        return _solve(bounds, start, goal, obstacles_wkb, clearance, arrival, None)
     if path is None:
         raise NoPathError(
             f"no path from start {start} to goal {goal} keeps clearance {clearance} "
@@ -184,9 +210,62 @@ def _guide(bounds, start, goal, obstacles_wkb, clearance) -> np.ndarray | None:
     if clearance == 0:
         return None
     try:
-        return _solve(bounds, start, goal, obstacles_wkb, 0.0, 0.0).points
+        return _solve(bounds, start, goal, obstacles_wkb, 0.0, 0.0, None).points
     except NoPathError:
         return None  # then there is none with clearance either, as the search finds at once
+
+
+@dataclass(frozen=True)
+class _Ellipse:
+    """The points whose distances to `origin` and `goal` sum to at most `length`: every path from
+    the one to the other no longer than that lies inside (informed sampling's ellipse, here
+    for a search). A region less the obstacles that keep out of it is larger, so its optimum is
+    never longer; if that optimum lies inside, where the two regions are the same, it is the
+    region's own."""
+
+    origin: tuple[float, float]
+    goal: tuple[float, float]
+    length: float
+
+    def holds(self, path: np.ndarray) -> bool:
+        """Whether a polyline to the goal lies inside: its points are no farther from `origin`
+        than its first point is, plus the way along it, and no farther from the goal than the
+        rest of the way."""
+        legs = float(np.hypot(*np.diff(path, axis=0).T).sum())
+        return math.dist(self.origin, path[0]) + legs <= self.length
+
+    def kept(self, obstacles: BaseGeometry, reach: float) -> BaseGeometry:
+        """What of `obstacles` comes within `reach` of the ellipse (the rest's buffer by `reach`
+        keeps out of it): the parts that do, the large ones (a map's outer wall) cut to where
+        they do; `obstacles` itself if that is all of it."""
+        parts = shapely.get_parts(obstacles)
+        polygon = self._polygon(reach)
+        shapely.prepare(polygon)
+        near = shapely.intersects(polygon, parts)
+        cut = near & (shapely.get_num_coordinates(parts) > _LARGE_PART)
+        cut[cut] = ~shapely.contains_properly(polygon, parts[cut])
+        if near.all() and not cut.any():
+            return obstacles
+        pieces = shapely.get_parts(shapely.intersection(parts[cut], polygon))
+        pieces = pieces[shapely.get_type_id(pieces) == 3]  # where a wall only touches: no area
+        return shapely.multipolygons(np.concatenate([parts[near & ~cut], pieces]))
+
+    def _polygon(self, reach: float) -> BaseGeometry:
+        """A polygon holding every point within `reach` of the ellipse: that of length + 2·reach
+        (a point moved by `reach` is at most that much farther from each focus), circumscribed
+        (64 vertices on a 1 / cos(π / 64) larger ellipse: the affine image of a circle's
+        circumscribed polygon) and a little larger still, against rounding."""
+        (ax, ay), (bx, by) = self.origin, self.goal
+        major = (self.length + 2 * reach) / 2 * (1 + 1e-9)
+        focal = math.dist(self.origin, self.goal) / 2
+        minor = math.sqrt(max(major * major - focal * focal, 0.0)) + 1e-9 * major
+        turn = np.linspace(0, 2 * math.pi, 64, endpoint=False)
+        u, v = major * np.cos(turn), minor * np.sin(turn)
+        axis = math.atan2(by - ay, bx - ax)
+        scale = 1 / math.cos(math.pi / 64)
+        x = (ax + bx) / 2 + scale * (u * math.cos(axis) - v * math.sin(axis))
+        y = (ay + by) / 2 + scale * (u * math.sin(axis) + v * math.cos(axis))
+        return shapely.Polygon(np.column_stack([x, y]))
 
 
 @dataclass(frozen=True)
@@ -216,15 +295,18 @@ def _region(
     obstacles_wkb: tuple[bytes, ...],
     clearance: float,
     arrival: float,
+    ellipse: _Ellipse | None,
 ) -> _Region:
+    """The free region; with an `ellipse`, less the obstacles whose buffer keeps out of it."""
     obstacles = _union(obstacles_wkb)
     room = _shrunk_box(bounds, clearance)
-    blocked = grown(obstacles, clearance * INFLATION) if clearance > 0 else obstacles
+    near = obstacles if ellipse is None else ellipse.kept(obstacles, clearance * INFLATION)
+    blocked = grown(near, clearance * INFLATION) if clearance > 0 else near
     if clearance > 0 and arrival > 0:
         # The arrival disc, circumscribed like the buffer (INFLATION), so that it holds the
         # true disc and a path that arrives within `arrival` lies in the free region.
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
-        blocked = _opened(blocked, obstacles, disc)
+        blocked = _opened(blocked, near, disc)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
     free = free_region(room, blocked)
     if clearance == 0:
@@ -463,14 +545,17 @@ def _compare(out: dict, scenario: Scenario, points: np.ndarray, d_min: float, ar
     # A planner that found nothing returns its start alone: a point keeps no clearance of its
     # own, and on a large map that reference is the most expensive search of all.
     has_path = arrived or len(points) > 1
-    same = _reference(scenario, c, arrival=arrival) if c > 0 and has_path else None
+    # The path and the straight way from its end (if free) are a path of that length at c.
+    within = length + math.dist(last, scenario.goal) if arrived else math.inf
+    same = _reference(scenario, c, arrival=arrival, within=within) if c > 0 and has_path else None
     if same is not None:
         out.update(
             reference_clearance=c,
             optimal_length_same_clearance=same.length,
             optimal_path_same_clearance=same.points.tolist(),
         )
-        if arrived and (gap := _reference(scenario, c, start=last, arrival=arrival)) is not None:
+        gap = _reference(scenario, c, last, arrival, within) if arrived else None
+        if gap is not None:
             out.update(
                 goal_gap_same_clearance=gap.length,
                 length_ratio_same_clearance=_ratio(length + gap.length, same.length),
@@ -482,10 +567,10 @@ def _ratio(length: float, optimum: float) -> float | None:
 
 
 def _reference(
-    scenario: Scenario, clearance: float, start=None, arrival: float = 0.0
+    scenario: Scenario, clearance: float, start=None, arrival: float = 0.0, within=math.inf
 ) -> OptimalPath | None:
     try:
-        return shortest_path(scenario, clearance, start, arrival=arrival)
+        return shortest_path(scenario, clearance, start, arrival=arrival, within=within)
     except TooCostly:
         raise
     except ValueError:  # NoPathError, or start or goal nearer than `clearance` to a wall
