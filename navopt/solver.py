@@ -29,6 +29,7 @@ from pydantic import (
 from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
+from navopt import kernel_cache
 from navopt.algorithms.termination import PAPER_STOP, StallTermination, StopRule, optimum
 from navopt.evaluation.judge import judge
 from navopt.evaluation.problem import Evaluation, NavigationProblem, evaluate
@@ -259,6 +260,7 @@ def optimise(
     multi = plugin.multi_objective
     made = (problem or (lambda m: NavigationProblem(scenario, multi_objective=m)))(multi)
     history = _History(progress)
+    kernel_cache.started()  # not the optimisation's time: once a process, whatever runs first
     started = time.perf_counter()
     res = minimize(
         made, algorithm, stop.termination(), seed=seed, callback=history, copy_algorithm=False

@@ -511,3 +511,24 @@ def test_plan_on_a_terminal_labels_the_reference_and_clears_its_spinner(tmp_path
     assert out.startswith("depot · ompl-rrtconnect · seed 0:") and "\x1b" not in out
     # the goal is nearer a wall than 0.05: no path, and no hint to raise a budget it never used
     assert len(out.splitlines()) == 3 and "Invalid goal" in out and "0 iterations" in out
+
+
+def test_a_plans_clock_starts_after_numbas_own_start(monkeypatch):
+    """numba's first kernel in a process costs 0.3 s whatever it is (navopt.kernel_cache.started):
+    a plan's and a solve's time start after it, so that a new process's planner is not charged
+    with it."""
+    import time
+
+    import navopt
+    from navopt import kernel_cache
+    from navopt.algorithms.termination import StopRule
+
+    events = []
+    monkeypatch.setattr(kernel_cache, "started", lambda: events.append("numba"))
+    real = time.perf_counter
+    monkeypatch.setattr(time, "perf_counter", lambda: events.append("clock") or real())
+    plan(_scenario("env2"), "ompl-rrtconnect", budget=SMALL)
+    assert events[:2] == ["numba", "clock"]
+    events.clear()
+    navopt.solve(_scenario("env2"), "ga", stop=StopRule(max_evals=20))
+    assert events[:2] == ["numba", "clock"]
