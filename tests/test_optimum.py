@@ -799,6 +799,28 @@ def test_the_pieces_give_the_optima_of_one_piece(monkeypatch):
     assert_tiles_the_region(mesh_search.triangulate(region.free), region.free)
 
 
+@pytest.mark.parametrize("across", [2, 3, 4])
+def test_no_cut_runs_along_a_regions_centre_lines(across):
+    """A pixel map of an even width has its centre line as a grid line, so a cut there runs
+    along its walls, an ulp beside them after rounding, and noding leaves vertices that far
+    apart, whose slivers the search does not pass (a Willow Garage optimum 0.7 % too long).
+    Cut into 2-4 pieces a side, no cut comes near either centre line."""
+    holes = [
+        shapely.Point(x, y).buffer(0.3, quad_segs=40)
+        for x in range(2, 20, 3)
+        for y in (3, 8, 13, 18)
+    ]
+    region = shapely.box(0, 0, 20, 20).difference(shapely.union_all(holes))
+    vertices = shapely.get_num_coordinates(region)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mesh_search, "_PIECE_VERTICES", vertices // across**2 + 1)
+        pieces = mesh_search._pieces(region)
+    assert len(pieces) >= across**2
+    added = shapely.get_coordinates(pieces)
+    added = added[~shapely.intersects_xy(region.boundary.buffer(1e-9), added[:, 0], added[:, 1])]
+    assert len(added) and np.abs(added - 10).min() > 0.1
+
+
 def test_pieces_that_do_not_meet_edge_to_edge_are_triangulated_whole(monkeypatch):
     """If the pieces' triangles leave a crack (here: a piece left out), the whole region is
     triangulated at once instead, so the search never meets a wall that is not there."""

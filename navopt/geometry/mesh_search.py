@@ -137,9 +137,13 @@ def _pieces(region: BaseGeometry) -> np.ndarray:
     k = math.ceil(math.sqrt(shapely.get_num_coordinates(region) / _PIECE_VERTICES))
     if k <= 1 or shapely.get_num_interior_rings(polygons).sum() <= _FEW_HOLES:
         return polygons  # cutting a spiky outline makes many pieces, and saves nothing here
-    # Cut at irrational fractions of the extent, so that no cut runs along a pixel map's grid.
+    # Cut at irrational fractions of the extent, so that no cut runs along a pixel map's grid:
+    # (j + offset) / k, none of them 1/2. (Offset on both sides, (j + offset) / (k + 2·offset),
+    # the middle cut of an even count is the centre line, a grid line of a map of an even width:
+    # the cut then ran an ulp beside Willow Garage's walls, noding left vertices 4e-15 apart,
+    # and the search did not pass the slivers between them.)
     x0, y0, x1, y1 = region.bounds
-    at = (np.arange(1, k) + _CUT_OFFSET) / (k + 2 * _CUT_OFFSET)
+    at = (np.arange(k - 1) + _CUT_OFFSET) / k
     cuts = [shapely.linestrings([(x, y0), (x, y1)]) for x in x0 + at * (x1 - x0)]
     cuts += [shapely.linestrings([(x0, y), (x1, y)]) for y in y0 + at * (y1 - y0)]
     noded = shapely.union_all(np.concatenate([shapely.get_rings(polygons), cuts]))
