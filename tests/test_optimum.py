@@ -27,6 +27,7 @@ from navopt.geometry.optimum import (
 )
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+DATA = Path(__file__).resolve().parent / "data"
 SQUARE = [[15, 15], [25, 15], [25, 25], [15, 25]]
 
 
@@ -819,6 +820,21 @@ def test_no_cut_runs_along_a_regions_centre_lines(across):
     added = shapely.get_coordinates(pieces)
     added = added[~shapely.intersects_xy(region.boundary.buffer(1e-9), added[:, 0], added[:, 1])]
     assert len(added) and np.abs(added - 10).min() > 0.1
+
+
+def test_vertices_within_the_tolerance_become_one_and_the_search_passes_between_them():
+    """Triangles of Willow Garage's region as stop 28's centre-line cut left them (tests/data/
+    meshes/willow_sliver.json): two vertices 4e-15 apart, with a sliver and an outline edge of
+    that length between them, across the straight way from start to goal. The mesh moves them
+    onto one point and the search goes straight; without that it found no path at all."""
+    import json
+
+    data = json.loads((DATA / "meshes" / "willow_sliver.json").read_text())
+    corners = np.array(data["corners"])
+    mesh = mesh_search._mesh(corners)
+    assert len(mesh.xy) < len(np.unique(corners.reshape(-1, 2), axis=0))
+    path = mesh_search.shortest_path(mesh, data["start"], data["goal"])
+    assert path is not None and len(path) == 2
 
 
 def test_pieces_that_do_not_meet_edge_to_edge_are_triangulated_whole(monkeypatch):

@@ -31,6 +31,8 @@ import numba
 import numba.experimental
 import numpy as np
 import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from shapely.geometry.base import BaseGeometry
 
 from navopt.geometry.predicates import orient
@@ -264,8 +266,25 @@ def _mesh(corners: np.ndarray) -> Mesh:
     across[first], across[second] = second // 3, first // 3
     entry[first], entry[second] = second % 3, first % 3
     across, entry = across.reshape(n, 3), entry.reshape(n, 3)
-    bends, pinches, fan_start, fan, part, boxes = _around_vertices(xy, tri, across)
+    bends, pinches, fan_start, fan, part, boxes, shortest = _around_vertices(xy, tri, across)
+    if shortest < np.inf and shortest <= _slack(xy):  # none where there are no triangles
+        return _mesh(xy[_onto_near_neighbours(xy, tri)][tri])
     return Mesh(xy, tri, across, entry, bends, pinches, fan_start, fan, part, boxes)
+
+
+def _onto_near_neighbours(xy: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """For each vertex, the one it is moved onto where the ends of an edge lie within the
+    search's tolerance in x and y (noding can leave vertices 4e-15 apart, and the search, which
+    takes such points for one, does not pass the slivers between them): the first of each
+    cluster; the mesh is then built again, without the triangles left with no area."""
+    ends = np.roll(tri, -1, axis=1)
+    short = np.abs(xy[ends] - xy[tri]).reshape(-1, 2).max(axis=1) <= _slack(xy)
+    a, b = tri.ravel()[short], ends.ravel()[short]
+    links = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(xy),) * 2)
+    label = connected_components(links, directed=False)[1]
+    first = np.full(label.max() + 1, len(xy))
+    np.minimum.at(first, label, np.arange(len(xy)))
+    return first[label]
 
 
 @numba.njit(cache=True)
@@ -273,8 +292,10 @@ def _around_vertices(xy, tri, across):
     """What the search needs round each vertex and triangle: the bends (a free angle above π
     is a convex corner of the outline, or of no obstacle at all; a vertex on more than two
     outline edges is passed twice, a pinch), the triangles round each vertex (in corner order),
-    each triangle's connected part (triangles that share a vertex are connected) and box."""
+    each triangle's connected part (triangles that share a vertex are connected) and box, and
+    the shortest edge (the larger of its lengths in x and y)."""
     n, m = len(tri), len(xy)
+    shortest = np.inf
     free_angle = np.zeros(m)
     outline = np.zeros(m, dtype=np.int64)
     count = np.zeros(m + 1, dtype=np.int64)
@@ -284,6 +305,7 @@ def _around_vertices(xy, tri, across):
             a, b, c = tri[t, j], tri[t, (j + 1) % 3], tri[t, (j + 2) % 3]
             abx, aby = xy[b, 0] - xy[a, 0], xy[b, 1] - xy[a, 1]
             acx, acy = xy[c, 0] - xy[a, 0], xy[c, 1] - xy[a, 1]
+            shortest = min(shortest, max(abs(abx), abs(aby)))
             free_angle[a] += np.arctan2(abs(abx * acy - aby * acx), abx * acx + aby * acy)
             count[a + 1] += 1
         for j in range(3):
@@ -311,7 +333,7 @@ def _around_vertices(xy, tri, across):
     part = np.empty(n, dtype=np.int64)
     for t in range(n):
         part[t] = _find(root, t)
-    return bends, pinches, fan_start, fan, part, boxes
+    return bends, pinches, fan_start, fan, part, boxes, shortest
 
 
 @numba.njit(cache=True, inline="always")
