@@ -91,13 +91,13 @@ def shortest_path(
     Within `arrival` of the goal the clearance is waived (only the obstacles themselves block):
     a robot that comes that close has arrived, and a goal nearer than `clearance` to an obstacle
     is still reachable. Results are cached per scenario data, start, clearance, arrival and
-    `within`.
+    (above clearance 0) `within`.
 
     `within` is the length of a path the caller knows, from the scenario's start through `start`
     to the goal: above clearance 0, where a query's region is its own anyway, the obstacles that
     no path so short can come near are left out of it (`_Ellipse`). The result is the same, as
-    the optimum found is checked to be that short; if it is not (a `within` that was wrong), the
-    whole region is searched."""
+    the optimum found is checked to lie in that ellipse; if it does not (a `within` that was
+    wrong), the whole region is searched."""
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
