@@ -56,7 +56,8 @@ INFLATION = 1.0 / math.cos(3 * math.pi / (8 * QUAD_SEGS))
 # Relative shrink of the clearance a path is compared at, so that rounding never puts the path's
 # own nearest point inside the buffered outline (against_optimum).
 _MARGIN = 1e-9
-# Vertices of a part that `_near` queries rather than puts in the tree.
+# Vertices of a large part: `_near` queries with it rather than puts it in the tree, and
+# `_Ellipse.kept` cuts it to the ellipse rather than keeping it whole.
 _LARGE_PART = 256
 
 
@@ -187,17 +188,18 @@ def _solve(
     for name, xy in (("start", start), ("goal", goal)):
         _check_free(name, xy, region, clearance)
     path = region.shortest_path(start, goal, _guide(bounds, start, goal, obstacles_wkb, clearance))
-    if ellipse is not None and path is not None and not ellipse.holds(path):
-        return _solve(bounds, start, goal, obstacles_wkb, clearance, arrival, None)
     if path is None:
         raise NoPathError(
             f"no path from start {start} to goal {goal} keeps clearance {clearance} "
             "from the obstacles and walls"
         )
+    length = _polyline_length(path)
+    if ellipse is not None and not ellipse.holds(start, length):
+        return _solve(bounds, start, goal, obstacles_wkb, clearance, arrival, None)
     path.setflags(write=False)  # the cached result is shared between callers
     return OptimalPath(
         points=path,
-        length=float(np.hypot(*np.diff(path, axis=0).T).sum()),
+        length=length,
         clearance=float(shapely.distance(shapely.linestrings(path), region.obstacles))
         if not region.obstacles.is_empty
         else math.inf,
@@ -227,12 +229,11 @@ class _Ellipse:
     goal: tuple[float, float]
     length: float
 
-    def holds(self, path: np.ndarray) -> bool:
-        """Whether a polyline to the goal lies inside: its points are no farther from `origin`
-        than its first point is, plus the way along it, and no farther from the goal than the
-        rest of the way."""
-        legs = float(np.hypot(*np.diff(path, axis=0).T).sum())
-        return math.dist(self.origin, path[0]) + legs <= self.length
+    def holds(self, start: tuple[float, float], length: float) -> bool:
+        """Whether a path of `length` from `start` to the goal lies inside: its points are no
+        farther from `origin` than `start` is, plus the way along it, and no farther from the
+        goal than the rest of the way."""
+        return math.dist(self.origin, start) + length <= self.length
 
     def kept(self, obstacles: BaseGeometry, reach: float) -> BaseGeometry:
         """What of `obstacles` comes within `reach` of the ellipse (the rest's buffer by `reach`
@@ -300,13 +301,13 @@ def _region(
     """The free region; with an `ellipse`, less the obstacles whose buffer keeps out of it."""
     obstacles = _union(obstacles_wkb)
     room = _shrunk_box(bounds, clearance)
-    near = obstacles if ellipse is None else ellipse.kept(obstacles, clearance * INFLATION)
-    blocked = grown(near, clearance * INFLATION) if clearance > 0 else near
+    kept = obstacles if ellipse is None else ellipse.kept(obstacles, clearance * INFLATION)
+    blocked = grown(kept, clearance * INFLATION) if clearance > 0 else kept
     if clearance > 0 and arrival > 0:
         # The arrival disc, circumscribed like the buffer (INFLATION), so that it holds the
         # true disc and a path that arrives within `arrival` lies in the free region.
         disc = shapely.buffer(shapely.Point(goal), arrival * INFLATION, quad_segs=QUAD_SEGS)
-        blocked = _opened(blocked, near, disc)
+        blocked = _opened(blocked, kept, disc)
         room = shapely.union(room, shapely.intersection(disc, shapely.box(*bounds)))
     free = free_region(room, blocked)
     if clearance == 0:
@@ -528,7 +529,7 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
 
 def _compare(out: dict, scenario: Scenario, points: np.ndarray, d_min: float, arrived: bool):
     """Fill `out` (against_optimum's entries) as far as the references go."""
-    length = float(np.hypot(*np.diff(points, axis=0).T).sum())
+    length = _polyline_length(points)
     base = _reference(scenario, 0.0)
     if base is None:
         return
@@ -560,6 +561,10 @@ def _compare(out: dict, scenario: Scenario, points: np.ndarray, d_min: float, ar
                 goal_gap_same_clearance=gap.length,
                 length_ratio_same_clearance=_ratio(length + gap.length, same.length),
             )
+
+
+def _polyline_length(points: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(points, axis=0).T).sum())
 
 
 def _ratio(length: float, optimum: float) -> float | None:
