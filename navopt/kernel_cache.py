@@ -11,7 +11,7 @@ its source file's full path and stamp, so installs of different versions do not 
 The folder is handed to numba through NUMBA_CACHE_DIR, which worker processes inherit, and through
 numba.config (read when a kernel is decorated), for a numba imported before navopt.
 
-`started` starts numba itself before a timed call, so that its one-off cost is nobody's time.
+`start_numba` starts numba itself before a timed call, so that its one-off cost is nobody's time.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def keep_out_of_the_package() -> None:
 
 
 @cache
-def started() -> None:
+def start_numba() -> None:
     """Start numba's compiler now: its first kernel in a process, however small, costs 0.3 s on
     a 2-core machine (its compiler and target set up once), which a timed call would otherwise
     count as its own (`navopt plan`'s planner, whose next kernels load in 0.01 s each)."""

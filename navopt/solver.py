@@ -260,7 +260,7 @@ def optimise(
     multi = plugin.multi_objective
     made = (problem or (lambda m: NavigationProblem(scenario, multi_objective=m)))(multi)
     history = _History(progress)
-    kernel_cache.started()  # not the optimisation's time: once a process, whatever runs first
+    kernel_cache.start_numba()  # not the optimisation's time: once a process, whatever runs first
     started = time.perf_counter()
     res = minimize(
         made, algorithm, stop.termination(), seed=seed, callback=history, copy_algorithm=False

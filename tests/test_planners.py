@@ -514,9 +514,9 @@ def test_plan_on_a_terminal_labels_the_reference_and_clears_its_spinner(tmp_path
 
 
 def test_a_plans_clock_starts_after_numbas_own_start(monkeypatch):
-    """numba's first kernel in a process costs 0.3 s whatever it is (navopt.kernel_cache.started):
-    a plan's and a solve's time start after it, so that a new process's planner is not charged
-    with it."""
+    """numba's first kernel in a process costs 0.3 s whatever it is
+    (navopt.kernel_cache.start_numba): a plan's and a solve's time start after it, so that a new
+    process's planner is not charged with it."""
     import time
 
     import navopt
@@ -524,7 +524,7 @@ def test_a_plans_clock_starts_after_numbas_own_start(monkeypatch):
     from navopt.algorithms.termination import StopRule
 
     events = []
-    monkeypatch.setattr(kernel_cache, "started", lambda: events.append("numba"))
+    monkeypatch.setattr(kernel_cache, "start_numba", lambda: events.append("numba"))
     real = time.perf_counter
     monkeypatch.setattr(time, "perf_counter", lambda: events.append("clock") or real())
     plan(_scenario("env2"), "ompl-rrtconnect", budget=SMALL)

@@ -243,7 +243,7 @@ def plan(
         raise PluginError(f"planner {name!r} is broken: its factory returned no plan() method")
     if budget is None or budget == Budget.default():  # the planner's own default, if it has one
         budget = getattr(planner, "default_budget", Budget.default())
-    kernel_cache.started()  # not the planner's time: once a process, whatever runs first
+    kernel_cache.start_numba()  # not the planner's time: once a process, whatever runs first
     started = time.perf_counter()
     planned = planner.plan(
         scenario, seed=seed, clearance=clearance, budget=budget, simplify=simplify

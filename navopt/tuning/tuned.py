@@ -148,7 +148,7 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
     the optimum (`judge`'s shortest paths) is not part of it. One row runs on the model's
     serial kernel (navopt.navigate): on a loaded machine the parallel batch kernel's thread
     pool made a query 70 times slower (15.7 ms against 0.22 ms on env2)."""
-    kernel_cache.started()  # not the query's time: once a process, whatever runs first
+    kernel_cache.start_numba()  # not the query's time: once a process, whatever runs first
     started = time.perf_counter()
     case = scenario.with_query(start, goal)
     path = navigate(case, tuned.params)  # the serial kernel: no thread pool for one row
