@@ -414,13 +414,14 @@ class Scenario:
             raise ScenarioError(f"{self.source}: model: unknown model {name!r} (known: {known})")
         return self._same_geometry(model=name)
 
-    def with_model_options(self, options: dict[str, Any]) -> Scenario:
+    def with_model_options(self, options: dict[str, Any], source: str | None = None) -> Scenario:
         """This scenario with its model's `options` (FieldModel.check_options); raises
-        ScenarioError naming the option if the model refuses them."""
+        ScenarioError naming the option, and `source` (default: this scenario's file) as where
+        they came from, if the model refuses them."""
         try:
             checked = self.field_model.check_options(dict(options))
         except ValueError as exc:
-            raise ScenarioError(f"{self.source}: model_options: {exc}") from None
+            raise ScenarioError(f"{source or self.source}: model_options: {exc}") from None
         return self._same_geometry(model_options=checked)
 
     def with_query(self, start, goal) -> Scenario:

@@ -279,6 +279,23 @@ def test_a_broken_tuned_file_is_exit_2(tuned_file, tmp_path):
     assert res.exit_code == 2 and "bad.json: params: d1: must be a positive" in res.stderr
 
 
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"model": "guided"}, "edited.json: model: tuned for model 'guided', but "),
+        ({"model_options": {"cells": 64}}, "edited.json: model_options: model 'paper' takes no"),
+    ],
+)
+def test_a_tuned_file_at_odds_with_its_scenario_is_exit_2_naming_the_file(
+    tuned_file, tmp_path, change, message
+):
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps({**json.loads(tuned_file.read_text()), **change}))
+    res = invoke("go", edited, "--scenario", ENV2, "--start", "2,2", "--goal", "38,38")
+    assert res.exit_code == 2, res.output
+    assert message in res.stderr and len(res.stderr.splitlines()) == 1
+
+
 def test_a_walled_off_goal_is_refused(tmp_path):
     data = {"name": "walled", "bounds": [0, 0, 10, 10], "start": [1, 1], "goal": [9, 9],
             "obstacles": [[[4, 0], [5, 0], [5, 10], [4, 10]]]}  # fmt: skip

@@ -103,14 +103,20 @@ class TunedField:
 
     def on(self, scenario: Scenario) -> TunedMap:
         """This field bound to `scenario` with its model options, ready for queries; raises
-        TuningError if the scenario is another map (another fingerprint)."""
+        TuningError naming this file if the scenario is another map (another fingerprint) or
+        follows another model, ScenarioError naming it if that model refuses its options."""
+        if self.model != scenario.model:
+            raise TuningError(
+                f"{self.source}: model: tuned for model {self.model!r}, but {scenario.source} "
+                f"follows {scenario.model!r}"
+            )
         if fingerprint(scenario) != self.fingerprint:
             raise TuningError(
                 f"{self.source}: fingerprint: tuned for another geometry (map {self.scenario!r}, "
                 f"model {self.model!r}), not that of {scenario.source} ({scenario.name!r}, "
                 f"model {scenario.model!r})"
             )
-        scenario = scenario.with_model_options(self.model_options)
+        scenario = scenario.with_model_options(self.model_options, source=self.source)
         return TunedMap(self, scenario, FreeSpace(scenario, 0.0))
 
 
