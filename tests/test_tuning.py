@@ -152,6 +152,18 @@ def test_a_free_space_whose_buffer_is_over_its_limit_is_refused(env2, monkeypatc
         draw_queries(env2, 3, 0, clearance=0.5)
 
 
+def test_a_query_file_over_the_limit_is_refused_before_the_rest_is_read(tmp_path, monkeypatch):
+    monkeypatch.setattr("navopt.tuning.queries.MAX_QUERIES", 3)
+    csv = tmp_path / "q.csv"
+    csv.write_text("sx,sy,gx,gy\n" + "2,2,38,38\n" * 4 + "not,a,query,row\n")
+    with pytest.raises(TuningError, match="q.csv: 4 or more queries: must be 1 to 3$"):
+        read_queries(csv)
+    js = tmp_path / "q.json"
+    js.write_text(json.dumps([[[2, 2], [38, 38]]] * 3 + ["not a query"]))
+    with pytest.raises(TuningError, match="q.json: 4 queries: must be 1 to 3$"):
+        read_queries(js)
+
+
 def test_query_files_csv_and_json(tmp_path):
     csv = tmp_path / "q.csv"
     csv.write_text("sx,sy,gx,gy\n2,2,38,38\n30,2,3,20\n")

@@ -168,10 +168,15 @@ def read_queries(path: str | Path) -> np.ndarray:
         data = limits.load_json(source, TuningError)
         if not isinstance(data, list):
             raise TuningError(f"{source}: top level must be a JSON list of queries")
+        _check_count(len(data), source)
         rows = [_json_row(item, source, k) for k, item in enumerate(data)]
-    if not 0 < len(rows) <= MAX_QUERIES:
-        raise TuningError(f"{source}: {len(rows):,} queries: must be 1 to {MAX_QUERIES:,}")
+    _check_count(len(rows), source)
     return np.array(rows, dtype=float).reshape(len(rows), 2, 2)
+
+
+def _check_count(n: int, source: str, more: str = "") -> None:
+    if not 0 < n <= MAX_QUERIES:
+        raise TuningError(f"{source}: {n:,}{more} queries: must be 1 to {MAX_QUERIES:,}")
 
 
 def _csv_rows(text: str, source: str) -> list[list[float]]:
@@ -184,6 +189,8 @@ def _csv_rows(text: str, source: str) -> list[list[float]]:
         if not cells:
             continue
         rows.append(_numbers(cells, 4, f"{source}: line {line}"))
+        if len(rows) > MAX_QUERIES:  # refused before the rest is parsed
+            _check_count(len(rows), source, more=" or more")
     return rows
 
 
