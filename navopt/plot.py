@@ -819,7 +819,13 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
         optimal_label = f"shortest path at clearance {result['reference_clearance']:.2f}"
     history = result.get("history") or []
     algo = str(result.get("algorithm", "?"))
-    what = "path planned by" if "planner" in result else "best path of"  # navopt.planners
+    label = f"{algo.upper()} path"
+    if "planner" in result:  # navopt.planners
+        what = "path planned by"
+    elif result.get("stop_reason") == "tuned field":  # navopt go (navopt.tuning.tuned.answer)
+        what, label = "path of the field tuned by", "the tuned field's path"
+    else:
+        what = "best path of"
     heading = f"{result.get('scenario', scenario.name)}: {what} {algo.upper()}"
     if "seed" in result:
         heading += f" (seed {result['seed']})"
@@ -840,7 +846,7 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
         metrics=result.get("metrics"),
         optimal=optimal,
         optimal_label=optimal_label,
-        label=f"{algo.upper()} path",
+        label=label,
     )
     if ax_conv is not None:
         ylabel = (

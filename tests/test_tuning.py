@@ -14,7 +14,7 @@ import pytest
 import shapely
 from typer.testing import CliRunner
 
-from navopt import navigate
+from navopt import navigate, plot
 from navopt.algorithms.termination import StopRule
 from navopt.cli import app
 from navopt.evaluation.problem import evaluate
@@ -315,6 +315,15 @@ def test_a_walled_off_goal_is_refused(tmp_path):
     with pytest.raises(TuningError, match="the goal cannot be reached from the start"):
         tune(walled, [[[1, 1], [9, 9]]], "hgsa", stop=FAST)
     assert all(math.isfinite(v) for v in draw_queries(walled, 4, 0, min_separation=1).ravel())
+
+
+def test_the_figure_of_a_go_result_names_the_tuned_field_not_a_best_path(env2):
+    field = TunedField(DEFAULT_PARAMS, env2.model, fingerprint(env2), env2.name, algorithm="ga")
+    fig = plot.result_figure(go(field, env2, (30, 2), (3, 20)))
+    title = fig.axes[0].get_title()
+    legend = [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+    assert "path of the field tuned by GA" in title and "best path" not in title
+    assert any(t.startswith("the tuned field's path: reached the goal") for t in legend)
 
 
 def test_go_scores_a_guided_query_as_the_optimisers_do():
