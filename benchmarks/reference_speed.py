@@ -7,13 +7,15 @@ faster search can be checked to give the same optima.
     python benchmarks/reference_speed.py --check before.json    # exit 1 unless equal to 1e-9
     python benchmarks/reference_speed.py --plan ompl-rrtconnect --scenario wh.json [--budget N]
     python benchmarks/reference_speed.py --plan ompl-rrtconnect --fresh   # as `navopt plan` runs
+    python benchmarks/reference_speed.py --plan ompl-rrtconnect --queries 4 --scenario wh.json
 
 With --plan, each scenario is planned once instead (`navopt.planners.plan`, seed 0, navopt's
 default budget or --budget iterations) and the plan's time is printed beside the CPU and wall
 time of judging it cold: the metrics and the four reference searches `navopt plan` runs (at
 clearance 0 and at the path's own, from the start and from the path's end), caches emptied
 first; with --fresh each scenario in a new process, as `navopt plan` runs it, where both also
-load their compiled kernels.
+load their compiled kernels. --queries N plans and judges N queries drawn on each scenario's
+map as well (`navopt.tuning.draw_queries`, seed 7), and prints their medians.
 
 Each scenario's optimum is computed from its start at each clearance of --clearances (a
 clearance that no path keeps, or that the start or goal lacks, gives "none"), with the caches
@@ -28,6 +30,7 @@ depot, seed 0).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -101,13 +104,17 @@ def main() -> None:
     parser.add_argument(
         "--fresh", action="store_true", help="--plan each scenario in a new process"
     )
+    parser.add_argument(
+        "--queries", type=int, default=0, help="--plan also N queries drawn on each map"
+    )
     parser.add_argument("--judge-one", type=Path, help=argparse.SUPPRESS)  # --fresh's child
     args = parser.parse_args()
     if args.judge_one:
         print(json.dumps(_judged(Scenario.load(args.judge_one), args.plan, args.budget)))
         return
     if args.plan:
-        plans_and_references(scenarios(args.scenario), args.plan, args.budget, args.fresh)
+        found = with_drawn_queries(scenarios(args.scenario), args.queries)
+        plans_and_references(found, args.plan, args.budget, args.fresh)
         return
     clearances = [float(c) for c in args.clearances.split(",")]
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
@@ -138,6 +145,21 @@ def main() -> None:
         sys.exit(1 if differ else 0)
 
 
+def with_drawn_queries(found: list[Scenario], n: int) -> list[Scenario]:
+    """Each scenario, followed by `n` queries drawn on its map (named "map#k")."""
+    if not n:
+        return found
+    from navopt.tuning import draw_queries  # noqa: PLC0415
+
+    out = []
+    for scenario in found:
+        out.append(scenario)
+        for k, (start, goal) in enumerate(draw_queries(scenario, n, seed=7)):
+            drawn = scenario.with_query(start, goal)
+            out.append(dataclasses.replace(drawn, name=f"{scenario.name}#{k}"))
+    return out
+
+
 def plans_and_references(
     found: list[Scenario], planner: str, iterations: int | None, fresh: bool
 ) -> None:
@@ -148,6 +170,7 @@ def plans_and_references(
     shown_budget = "navopt's default budget" if iterations is None else f"{iterations} iterations"
     where = "a new process each" if fresh else "one process"
     print(f"load average at start: {os.getloadavg()[0]:.2f}; {planner}, {shown_budget}, {where}")
+    drawn: dict[str, list[tuple[float, float]]] = {}
     for scenario in found:
         if fresh:
             with tempfile.TemporaryDirectory() as folder:
@@ -163,6 +186,14 @@ def plans_and_references(
         shown = "not reached" if ratio is None else f"ratio {ratio:.3f}"
         print(f"{scenario.name:>12}  plan {figures['plan']:7.3f} s wall  judging"
               f" {figures['cpu']:7.3f} s CPU {figures['wall']:7.3f} s wall  ({shown})")  # fmt: skip
+        if "#" in scenario.name:
+            drawn.setdefault(scenario.name.split("#")[0], []).append(
+                (figures["plan"], figures["cpu"])
+            )
+    for name, rows in drawn.items():
+        plan_s, cpu = np.median(rows, axis=0)
+        print(f"{name:>12}  {len(rows)} drawn queries: median plan {plan_s:.3f} s wall,"
+              f" judging {cpu:.3f} s CPU")  # fmt: skip
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

@@ -462,28 +462,31 @@ def test_random_rectangles_with_clearance_match_the_unpruned_graph(s):
     st.sampled_from([0.3, 1.0]),
     st.sampled_from([0.0, 0.5]),
     st.floats(0.5, 3.0),
+    st.floats(0.5, 3.0),
 )
-def test_a_known_path_length_changes_no_optimum(s, c, arrival, factor):
+def test_a_known_path_length_changes_no_optimum(s, c, arrival, factor, likely_factor):
     """`within` leaves out the obstacles no path of that length comes near, and the optimum is
     the whole region's: from the start, from a point on the way (a path's last point), and for
-    a `within` below the optimum (a wrong one, found out and searched again in full)."""
+    a `within` below the optimum (a wrong one, found out and searched again in full). So does a
+    `likely` length tried before it, right or wrong."""
     try:
         whole = shortest_path(s, c, arrival=arrival)
     except ValueError:
         assume(False)
     within = whole.length * factor
-    assert shortest_path(s, c, arrival=arrival, within=within).length == pytest.approx(
-        whole.length, rel=1e-12
-    )
+    known = {"within": within, "likely": whole.length * likely_factor}
+    for lengths in ({"within": within}, known):
+        informed = shortest_path(s, c, arrival=arrival, **lengths)
+        assert informed.length == pytest.approx(whole.length, rel=1e-12)
     if len(whole.points) > 2:
         on_the_way = tuple((whole.points[1] + whole.points[2]) / 2)
         try:
             rest = shortest_path(s, c, on_the_way, arrival=arrival)
         except ValueError:  # a chord's midpoint, rounded into the outline
             with pytest.raises(ValueError):
-                shortest_path(s, c, on_the_way, arrival=arrival, within=within)
+                shortest_path(s, c, on_the_way, arrival=arrival, **known)
             return
-        informed = shortest_path(s, c, on_the_way, arrival=arrival, within=within)
+        informed = shortest_path(s, c, on_the_way, arrival=arrival, **known)
         assert informed.length == pytest.approx(rest.length, rel=1e-12)
 
 
@@ -520,6 +523,34 @@ def test_a_known_path_length_that_is_wrong_is_found_out():
     assert whole.length > 2 * math.hypot(10, 12) + 10  # round a bar, not the wall alone
     informed = shortest_path(s, 0.3, arrival=0.5, within=whole.length / 2)
     assert informed.length == pytest.approx(whole.length, rel=1e-12)
+
+
+def test_a_likely_length_that_is_wrong_falls_back_on_the_known_one(monkeypatch):
+    """On the wall with bars beyond its ends: a `likely` length below the optimum is found out
+    as a wrong `within` is, and the search goes on in the known length's ellipse, not the whole
+    region; a right one is the only region searched at the clearance."""
+    from navopt.geometry import optimum
+
+    wall = [[19, 10], [21, 10], [21, 30], [19, 30]]
+    bars = [[[15, 30.2], [25, 30.2], [25, 32], [15, 32]], [[15, 8], [25, 8], [25, 9.8], [15, 9.8]]]
+    s = scenario([wall, *bars], start=(5, 20), goal=(35, 20))
+    whole = shortest_path(s, 0.3, arrival=0.5)
+    within, wrong, right = whole.length * 1.5, whole.length / 2, whole.length * 1.001
+    lengths = []  # of the ellipses of the regions built at clearance 0.3 (None: no ellipse)
+    real = optimum._region.__wrapped__
+
+    def built(bounds, goal, obstacles_wkb, clearance, arrival, ellipse):
+        if clearance > 0:
+            lengths.append(ellipse and ellipse.length)
+        return real(bounds, goal, obstacles_wkb, clearance, arrival, ellipse)
+
+    monkeypatch.setattr(optimum, "_region", built)
+    for likely, searched in ((wrong, [wrong, within]), (right, [right])):
+        optimum._solve.cache_clear()
+        lengths.clear()
+        informed = shortest_path(s, 0.3, arrival=0.5, within=within, likely=likely)
+        assert informed.length == pytest.approx(whole.length, rel=1e-12)
+        assert lengths == searched
 
 
 def test_a_known_path_length_leaves_out_and_cuts_the_obstacles_far_from_it(monkeypatch):

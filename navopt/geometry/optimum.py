@@ -86,19 +86,21 @@ def shortest_path(
     *,
     arrival: float = 0.0,
     within: float = math.inf,
+    likely: float = math.inf,
 ) -> OptimalPath:
     """The shortest path inside the bounds that keeps at least `clearance` from obstacles and walls
     (touching them when `clearance` is 0), from `start` (default: the scenario's) to the goal.
     Within `arrival` of the goal the clearance is waived (only the obstacles themselves block):
     a robot that comes that close has arrived, and a goal nearer than `clearance` to an obstacle
     is still reachable. Results are cached per scenario data, start, clearance, arrival and
-    (above clearance 0) `within`.
+    (above clearance 0) `within` and `likely`.
 
     `within` is the length of a path the caller knows, from the scenario's start through `start`
     to the goal: above clearance 0, where a query's region is its own anyway, the obstacles that
     no path so short can come near are left out of it (`_Ellipse`). The result is the same, as
     the optimum found is checked to lie in that ellipse; if it does not (a `within` that was
-    wrong), the whole region is searched."""
+    wrong), the whole region is searched. `likely` is a shorter length the optimum likely keeps
+    under (`likely_length`): its smaller ellipse is tried first, then `within`'s."""
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
@@ -109,11 +111,11 @@ def shortest_path(
         tuple(map(float, scenario.goal)),
         obstacles_wkb,
     )
-    ellipse = None
-    if clearance > 0 and math.isfinite(within):
-        ellipse = _Ellipse(tuple(map(float, scenario.start)), key[2], float(within))
+    lengths = sorted({float(within), min(float(likely), float(within))} - {math.inf})
+    origin = tuple(map(float, scenario.start))
+    ellipses = tuple(_Ellipse(origin, key[2], n) for n in lengths) if clearance > 0 else ()
     with _cycles_uncollected():
-        return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0, ellipse)
+        return _solve(*key, float(clearance), float(arrival) if clearance > 0 else 0.0, ellipses)
 
 
 @contextmanager
@@ -177,10 +179,12 @@ def _solve(
     obstacles_wkb: tuple[bytes, ...],
     clearance: float,
     arrival: float,
-    ellipse: _Ellipse | None,
+    ellipses: tuple[_Ellipse, ...],
 ) -> OptimalPath:
-    """The optimum (shortest_path's); every call passes all arguments in place, as lru_cache
-    keys a call by how its arguments are passed."""
+    """The optimum (shortest_path's), searched in the region pruned to the first of `ellipses`,
+    else to the next where its optimum does not lie inside, last in the whole region. Every
+    call passes all arguments in place, as lru_cache keys a call by how they are passed."""
+    ellipse = ellipses[0] if ellipses else None
     # Only the arrival disc is the goal's: without it, every query on the map shares a region.
     region = _region(
         bounds, goal if arrival > 0 else None, obstacles_wkb, clearance, arrival, ellipse
@@ -195,7 +199,7 @@ def _solve(
         )
     length = _polyline_length(path)
     if ellipse is not None and not ellipse.holds(start, length):
-        return _solve(bounds, start, goal, obstacles_wkb, clearance, arrival, None)
+        return _solve(bounds, start, goal, obstacles_wkb, clearance, arrival, ellipses[1:])
     path.setflags(write=False)  # the cached result is shared between callers
     return OptimalPath(
         points=path,
@@ -212,7 +216,7 @@ def _guide(bounds, start, goal, obstacles_wkb, clearance) -> np.ndarray | None:
     if clearance == 0:
         return None
     try:
-        return _solve(bounds, start, goal, obstacles_wkb, 0.0, 0.0, None).points
+        return _solve(bounds, start, goal, obstacles_wkb, 0.0, 0.0, ()).points
     except NoPathError:
         return None  # then there is none with clearance either, as the search finds at once
 
@@ -548,19 +552,35 @@ def _compare(out: dict, scenario: Scenario, points: np.ndarray, d_min: float, ar
     has_path = arrived or len(points) > 1
     # The path and the straight way from its end (if free) are a path of that length at c.
     within = length + math.dist(last, scenario.goal) if arrived else math.inf
-    same = _reference(scenario, c, arrival=arrival, within=within) if c > 0 and has_path else None
+    likely = _likely_length(base, c)
+    same = _reference(scenario, c, None, arrival, within, likely) if c > 0 and has_path else None
     if same is not None:
         out.update(
             reference_clearance=c,
             optimal_length_same_clearance=same.length,
             optimal_path_same_clearance=same.points.tolist(),
         )
-        gap = _reference(scenario, c, last, arrival, within) if arrived else None
+        gap = _reference(scenario, c, last, arrival, within, likely) if arrived else None
         if gap is not None:
             out.update(
                 goal_gap_same_clearance=gap.length,
                 length_ratio_same_clearance=_ratio(length + gap.length, same.length),
             )
+
+
+def _likely_length(base: OptimalPath, clearance: float) -> float:
+    """A length the optimum at `clearance` likely keeps under: the optimum without clearance
+    plus 1.5·r per radian it turns, plus 2·r (r = clearance·INFLATION). Kept from a corner by r,
+    a path that turns there by θ grows by about r·θ: of 40 planner paths on 5 maps (the
+    warehouse, Willow Garage, the depot, AWS's small warehouse 002 and 005: 4 drawn queries
+    each, both planners), the optimum at the path's clearance exceeded the one without by 1.00
+    to 1.24 times r·Σθ where it kept to the same way round the obstacles. Two took another way
+    (6.4 and 7.5 times), which the check of the ellipse finds (`_solve`)."""
+    legs = np.diff(base.points, axis=0)
+    heading = np.arctan2(legs[:, 1], legs[:, 0])
+    turns = np.abs((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)
+    radius = clearance * INFLATION
+    return base.length + radius * (1.5 * float(turns.sum()) + 2)
 
 
 def _polyline_length(points: np.ndarray) -> float:
@@ -572,10 +592,17 @@ def _ratio(length: float, optimum: float) -> float | None:
 
 
 def _reference(
-    scenario: Scenario, clearance: float, start=None, arrival: float = 0.0, within=math.inf
+    scenario: Scenario,
+    clearance: float,
+    start=None,
+    arrival: float = 0.0,
+    within: float = math.inf,
+    likely: float = math.inf,
 ) -> OptimalPath | None:
     try:
-        return shortest_path(scenario, clearance, start, arrival=arrival, within=within)
+        return shortest_path(
+            scenario, clearance, start, arrival=arrival, within=within, likely=likely
+        )
     except TooCostly:
         raise
     except ValueError:  # NoPathError, or start or goal nearer than `clearance` to a wall
