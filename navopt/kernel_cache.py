@@ -8,8 +8,9 @@ $NAVOPT_CACHE_DIR, else $XDG_CACHE_HOME/navopt/numba (~/.cache/navopt/numba), el
 the temporary directory; a NUMBA_CACHE_DIR the user set is left as it is. numba keys each entry by
 its source file's full path and stamp, so installs of different versions do not mix.
 
-The folder is handed to numba through NUMBA_CACHE_DIR, which worker processes inherit, and through
-numba.config (read when a kernel is decorated), for a numba imported before navopt.
+The folder is handed to numba through NUMBA_CACHE_DIR, which numba reads when it is imported and
+worker processes inherit, and through numba.config (read when a kernel is decorated) for a numba
+imported before navopt.
 
 `start_numba` starts numba itself before a timed call, so that its one-off cost is nobody's time.
 """
@@ -17,6 +18,7 @@ numba.config (read when a kernel is decorated), for a numba imported before navo
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from functools import cache
 from pathlib import Path
@@ -45,10 +47,10 @@ def keep_out_of_the_package() -> None:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     folder = str(cache_folder())
-    os.environ["NUMBA_CACHE_DIR"] = folder
-    import numba.core.config
-
-    numba.core.config.CACHE_DIR = folder
+    os.environ["NUMBA_CACHE_DIR"] = folder  # read when numba is imported
+    config = sys.modules.get("numba.core.config")
+    if config is not None:  # imported before navopt: it read its environment already
+        config.CACHE_DIR = folder
 
 
 @cache

@@ -6,6 +6,8 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import navopt
@@ -26,6 +28,20 @@ def test_the_modules_import_as_modules_with_their_functions():
 def test_the_top_level_names_stay_the_functions():
     assert inspect.isfunction(navopt.field) and inspect.isfunction(navopt.solve)
     assert "field" in navopt.__all__ and "solve" in navopt.__all__
+
+
+def test_the_cli_imports_no_numerical_library_until_a_command_needs_it():
+    """`navopt --help` and a refused input do not wait for numba, scipy or shapely (most of a
+    second): the top-level names are imported on first use."""
+    probe = (
+        "import sys, navopt.cli; heavy = ('numba', 'scipy', 'shapely', 'matplotlib'); "
+        "print(*[m for m in heavy if m in sys.modules]); navopt.Scenario; "
+        "print(*[m for m in heavy if m in sys.modules])"
+    )
+    before, after = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert before == "" and {"numba", "shapely"} <= set(after.split())
 
 
 def test_every_module_docs_api_lists_imports_as_a_module():

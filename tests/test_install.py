@@ -7,16 +7,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import navopt
 from navopt.kernel_cache import cache_folder
 
 PACKAGE = Path(navopt.__file__).resolve().parent
 
 
-def test_compiled_kernels_are_cached_outside_the_package(tmp_path):
+@pytest.mark.parametrize("first", ["", "import numba\n"], ids=["navopt-first", "numba-first"])
+def test_compiled_kernels_are_cached_outside_the_package(tmp_path, first):
     """In a process of its own, without the NUMBA_CACHE_DIR the test suite sets for itself: the
-    kernels' cache is navopt's user folder, not the package's __pycache__."""
-    code = (
+    kernels' cache is navopt's user folder, not the package's __pycache__, whether numba was
+    imported before navopt or by it."""
+    code = first + (
         "from navopt.models import guided, paper\n"
         "for k in (paper.field_at, paper.navigate_many, guided.navigate_many):\n"
         "    print(k._cache._cache_path)"
