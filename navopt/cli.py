@@ -1337,15 +1337,23 @@ def go_query(
             result = bound.go(*query, source="--start/--goal")
             _write_run(result, bound.scenario.with_query(*query), out, plot, as_json,
                        summary=lambda: _go_summary(result))  # fmt: skip
-            return
-        results = bound.go_many(read_queries(pairs), str(pairs))
-        if out is not None:
-            from navopt.files import write_json
+        else:
+            results = bound.go_many(read_queries(pairs), str(pairs))
+            if out is not None:
+                from navopt.files import write_json
 
-            with _writing("--out"):
-                write_json(out, results)
-        for result in results:
-            typer.echo(json.dumps(result) if as_json else _go_summary(result))
+                with _writing("--out"):
+                    write_json(out, results)
+            for result in results:
+                typer.echo(json.dumps(result) if as_json else _go_summary(result))
+        # After the answers, as a refused query must end in its one error line.
+        typer.echo(
+            printable(
+                f"{bound.scenario.name}: tuned field bound to the map in {bound.setup_s:.2f} s "
+                "(its free space and precomputation, the kernels' first load; not in time_s)"
+            ),
+            err=True,
+        )
 
 
 def _go_summary(result: dict[str, Any]) -> str:

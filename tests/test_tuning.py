@@ -326,6 +326,24 @@ def test_the_figure_of_a_go_result_names_the_tuned_field_not_a_best_path(env2):
     assert any(t.startswith("the tuned field's path: reached the goal") for t in legend)
 
 
+def test_binding_a_tuned_field_does_the_maps_own_work_before_any_query(tmp_path):
+    """The guided model's grid of the map (what every query's guide starts from) is built when
+    the field is bound, and `navopt go` says how long binding took, after its answer."""
+    from navopt.models import guided
+
+    maze = Scenario.load(MAZE)
+    guided._map.cache_clear()
+    bound = TunedField(DEFAULT_PARAMS, maze.model, fingerprint(maze), maze.name).on(maze)
+    room = guided._map(tuple(map(float, maze.bounds)), tuple(shapely.to_wkb(maze.obstacles)))
+    assert room.grids and bound.setup_s > 0
+    tuned = tmp_path / "maze.tuned.json"
+    bound.tuned.write(tuned)
+    res = invoke("go", tuned, "--scenario", MAZE, "--start", "5,4", "--goal", "5,36")
+    assert res.exit_code == 0, res.output
+    assert res.stderr.startswith("maze: tuned field bound to the map in ")
+    assert "(5, 4) → (5, 36)" in res.stdout
+
+
 def test_go_scores_a_guided_query_as_the_optimisers_do():
     maze = Scenario.load(MAZE)
     field = TunedField(DEFAULT_PARAMS, maze.model, fingerprint(maze), maze.name)

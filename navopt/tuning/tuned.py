@@ -117,16 +117,25 @@ class TunedField:
                 f"model {scenario.model!r})"
             )
         scenario = scenario.with_model_options(self.model_options, source=self.source)
-        return TunedMap(self, scenario, FreeSpace(scenario, 0.0))
+        kernel_cache.start_numba()  # once a process, whatever runs first: nobody's time
+        started = time.perf_counter()
+        free = FreeSpace(scenario, 0.0)
+        # The map's own precomputation (the guided model's grid) and the first load of the
+        # kernels a query runs are the map's, not its first query's: one navigation, unjudged.
+        _navigated(scenario, self)
+        return TunedMap(self, scenario, free, time.perf_counter() - started)
 
 
 @dataclass(frozen=True)
 class TunedMap:
-    """A tuned field on its map: answers queries without optimising."""
+    """A tuned field on its map: answers queries without optimising. `setup_s` is the wall time
+    binding took (`TunedField.on`): the free space, the model's map-level precomputation and
+    the first load of the query's kernels."""
 
     tuned: TunedField
     scenario: Scenario
     free: FreeSpace
+    setup_s: float = 0.0
 
     def go(self, start, goal, *, source: str = "query") -> dict[str, Any]:
         """The solve-style result (the keys of `navopt solve --out`) of one query; TuningError
@@ -153,19 +162,12 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
     model's per-goal precomputation (the guided model's guide) included; the comparison with
     the optimum (`judge`'s shortest paths) is not part of it. One row runs on the model's
     serial kernel (navopt.navigate): on a loaded machine the parallel batch kernel's thread
-    pool made a query 70 times slower (15.7 ms against 0.22 ms on env2)."""
+    pool made a query 70 times slower (15.7 ms against 0.22 ms on env2). Bound once to its map
+    (`TunedField.on`), the field's map-level work is done before its first query."""
     kernel_cache.start_numba()  # not the query's time: once a process, whatever runs first
     started = time.perf_counter()
     case = scenario.with_query(start, goal)
-    path = navigate(case, tuned.params)  # the serial kernel: no thread pool for one row
-    metrics = measure(case, path)
-    one = PathBatch(path.points[None], np.array([path.steps]), np.array([path.reached]),
-                    np.array([path.stuck_at]))  # fmt: skip
-    row = tuned.params.to_array()[None]
-    terms = case.field_model.fitness_terms(
-        case, row, one, {name: np.array([value]) for name, value in metrics.items()}
-    )
-    fitness = float(weighted_fitness(terms, case.weights)[0])
+    path, metrics, terms, fitness = _navigated(case, tuned)
     elapsed = time.perf_counter() - started
     verdict = judge(case, path.points, metrics=metrics)
     return {
@@ -190,6 +192,19 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
         **verdict.reference,
         "scenario_spec": case.to_dict(),
     }
+
+
+def _navigated(case: Scenario, tuned: TunedField):
+    """The query's path with the tuned parameters, its metrics, fitness terms and fitness."""
+    path = navigate(case, tuned.params)  # the serial kernel: no thread pool for one row
+    metrics = measure(case, path)
+    one = PathBatch(path.points[None], np.array([path.steps]), np.array([path.reached]),
+                    np.array([path.stuck_at]))  # fmt: skip
+    row = tuned.params.to_array()[None]
+    terms = case.field_model.fitness_terms(
+        case, row, one, {name: np.array([value]) for name, value in metrics.items()}
+    )
+    return path, metrics, terms, float(weighted_fitness(terms, case.weights)[0])
 
 
 def judged(results: list[dict[str, Any]]) -> dict[str, Any]:
