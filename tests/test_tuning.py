@@ -332,6 +332,7 @@ def test_binding_a_tuned_field_does_the_maps_own_work_before_any_query(tmp_path)
     from navopt.models import guided
 
     maze = Scenario.load(MAZE)
+    guided._build.cache_clear()  # a guide built before would not ask for the grid again
     guided._map.cache_clear()
     bound = TunedField(DEFAULT_PARAMS, maze.model, fingerprint(maze), maze.name).on(maze)
     room = guided._map(tuple(map(float, maze.bounds)), tuple(shapely.to_wkb(maze.obstacles)))
