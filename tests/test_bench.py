@@ -113,6 +113,15 @@ def test_an_unknown_suite_or_a_bad_suite_file_is_one_line_and_exit_2(tmp_path):
         load_suite(bad)
 
 
+def test_a_suite_of_too_many_instances_is_refused_before_any_is_read(tmp_path, monkeypatch):
+    monkeypatch.setattr("navopt.bench.suite.MAX_INSTANCES", 2)
+    entry = {"name": "e", "scenario": "absent.json", "sha256": "0" * 64}  # never read
+    big = tmp_path / "big-v1.json"
+    big.write_text(json.dumps({"suite": "big", "version": 1, "instances": [entry] * 3}))
+    with pytest.raises(BenchError, match=r"big-v1.json: instances: 3, over the limit of 2$"):
+        load_suite(big)
+
+
 def test_bench_runs_every_instance_algorithm_and_run_and_writes_the_report(tiny):
     store, out, done = tiny
     assert done.returncode == 0, done.stderr

@@ -30,6 +30,9 @@ from navopt.tuning.queries import FreeSpace
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 KINDS = ("scenario", "map-tuning")
+# Instances of one suite: each is read and hashed before the first run (2 ms for env2), so
+# 100,000 of them sat 200 s and 1 GB before anything ran.
+MAX_INSTANCES = 10_000
 _NAME = re.compile(r"[a-z0-9][a-z0-9_-]*\Z")
 _FILE = re.compile(r"(?P<suite>[a-z0-9][a-z0-9_-]*)-v(?P<version>[1-9][0-9]*)\.json\Z")
 
@@ -148,6 +151,9 @@ def load_suite(suite: str | Path) -> Suite:
     entries = data.get("instances")
     if not isinstance(entries, list) or not entries:
         raise BenchError(f"{path}: instances: a non-empty list")
+    if len(entries) > MAX_INSTANCES:
+        many = f"{len(entries):,}, over the limit of {MAX_INSTANCES:,}"
+        raise BenchError(f"{path}: instances: {many}")
     instances = [_instance(path, k, entry) for k, entry in enumerate(entries)]
     names = [i.name for i in instances]
     if len(set(names)) != len(names):
