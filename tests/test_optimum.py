@@ -304,6 +304,9 @@ def test_start_too_close_is_refused():
         shortest_path(scenario([], goal=(39.5, 20)), 1.0)
     with pytest.raises(ValueError, match="clearance must be"):
         shortest_path(s, -1.0)
+    for known in ({"within": math.nan}, {"likely": -1.0}):
+        with pytest.raises(ValueError, match=r"(within|likely) must be >= 0 \(inf if unknown\)"):
+            shortest_path(s, 0.5, **known)
 
 
 def test_reversing_start_and_goal_gives_the_same_length():

@@ -104,6 +104,9 @@ def shortest_path(
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
+    for name, value in (("within", within), ("likely", likely)):
+        if not value >= 0:  # NaN too; inf: no length known
+            raise ValueError(f"{name} must be >= 0 (inf if unknown), got {value}")
     bounds, obstacles_wkb = _for_disc(scenario)
     key = (
         bounds,
