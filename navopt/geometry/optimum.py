@@ -19,7 +19,8 @@ the optimum at clearance 0, and gives the same optimum. A judged path's own leng
 optimum at its clearance, and the obstacles that no path so short comes near (outside the ellipse
 with start and goal as foci, as informed RRT* samples: Gammell, Srinivasa and Barfoot, IROS 2014)
 are left out of that region; the optimum found is checked to lie inside, where the region is the
-same.
+same. A smaller ellipse is tried first, of the length the optimum at clearance 0 grows to when
+kept c from the corners it turns round.
 
 Start and goal must lie in that free region: one closer than c to an obstacle (or within the
 buffer's 0.27 % overshoot) or to a wall raises `ValueError` rather than silently leaving the start
@@ -100,7 +101,7 @@ def shortest_path(
     no path so short can come near are left out of it (`_Ellipse`). The result is the same, as
     the optimum found is checked to lie in that ellipse; if it does not (a `within` that was
     wrong), the whole region is searched. `likely` is a shorter length the optimum likely keeps
-    under (`likely_length`): its smaller ellipse is tried first, then `within`'s."""
+    under (judging's `_likely_length`): its smaller ellipse is tried first, then `within`'s."""
     for name, value in (("clearance", clearance), ("arrival", arrival)):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {value}")
