@@ -29,11 +29,12 @@ The planners plan at clearance 0. Every path is judged by `navopt.evaluation.jud
 query's own scenario. A query succeeds when its path reaches the goal collision-free; success is
 counted over all the method's queries (a failure counts). Ratios (to the optimum at the path's own
 clearance, and at clearance 0), the largest turn and d_min are over the successes: median and
-worst (for d_min the least). Query latency is over all queries, in a warm process (one untimed
-query first): for the fields `go`'s `time_s` (the copy of the map with the new start and goal,
-the model's per-goal precomputation, the navigation, the measuring; not the judge), for a
-per-query solve the per-goal precomputation plus the optimisation (`SolveResult.time_s`), for
-the planners their own `time_s` (PRM*: the `Roadmap.query` call).
+worst (for d_min the least). Query latency is over all queries, in a warm process (the fields
+bound to the map first, the planners after one untimed query): for the fields `go`'s `time_s`
+(the copy of the map with the new start and goal, the model's per-goal precomputation, the
+navigation, the measuring; not the judge), for a per-query solve the per-goal precomputation
+plus the optimisation (`SolveResult.time_s`), for the planners their own `time_s` (PRM*: the
+`Roadmap.query` call).
 
 Resumable: each map's figures go to OUT/<map>.json after each method (atomic writes), and a run
 skips the methods a file with the same settings already holds. OUT/table.md is the table of the
@@ -115,9 +116,8 @@ def defaults_field(scenario: Scenario) -> TunedField:
                       algorithm="default")  # fmt: skip
 
 
-def _answers(scenario: Scenario, tuned: TunedField, warm, heldout) -> list[dict]:
-    bound = tuned.on(scenario)
-    bound.go(*warm)  # untimed: compiles and warms the kernels
+def _answers(scenario: Scenario, tuned: TunedField, heldout) -> list[dict]:
+    bound = tuned.on(scenario)  # untimed: the map's own work and the kernels' first load
     return [_record(r, r["time_s"]) for r in bound.go_many(heldout, scenario.source)]
 
 
@@ -130,7 +130,7 @@ def run_tuned(scenario, settings, train, heldout) -> dict:
     tuning = tune(scenario, train, settings.algo, seed=settings.seed, stop=settings.stop_rule,
                   progress=lambda _: generations.append(time.perf_counter()))  # fmt: skip
     return {
-        "records": _answers(scenario, tuning.field, train[0], heldout),
+        "records": _answers(scenario, tuning.field, heldout),
         "one_off_s": generations[-1] - began,
         "optimisation_s": tuning.time_s,
         "params": tuning.field.params.to_dict(),
@@ -141,7 +141,7 @@ def run_tuned(scenario, settings, train, heldout) -> dict:
 
 
 def run_defaults(scenario, settings, train, heldout) -> dict:
-    return {"records": _answers(scenario, defaults_field(scenario), train[0], heldout)}
+    return {"records": _answers(scenario, defaults_field(scenario), heldout)}
 
 
 def run_solves(scenario, settings, train, heldout) -> dict:
