@@ -39,6 +39,9 @@ MAX_SEEDS = 1_000  # pareto --seeds
 MAX_WORKERS = 256  # study --workers: local processes
 MAX_GENERATIONS_LIMIT = 100_000  # --max-generations and --stall: a history entry per generation
 MAX_ITERATIONS = 1_000_000  # --budget N: a planner's tree or roadmap grows with its iterations
+# --seed: results and tuned fields record it, and navopt reads integers of at most 20 digits
+# (navopt.limits.INT_DIGITS), so a seed of 30 digits made a file `navopt plot` refused.
+MAX_SEED = 2**64 - 1
 FRONT_FILES = ("front.json", "front.png")  # what pareto writes in --out
 # What a study's report writes in --out (navopt.report.write_report).
 REPORT_FILES = (
@@ -267,9 +270,11 @@ def _budget(text: str | None):
 
 
 def _seed(value: int, option: str = "--seed") -> int:
-    """Seeds are non-negative integers (numpy's and the study's)."""
-    if value < 0:
-        raise UsageProblem(f"{option} {value}: must be a non-negative integer")
+    """Seeds are non-negative integers (numpy's and the study's) of at most 64 bits."""
+    if not 0 <= value <= MAX_SEED:
+        raise UsageProblem(
+            f"{option} {value}: must be a non-negative integer of at most 64 bits (0 to {MAX_SEED})"
+        )
     return value
 
 

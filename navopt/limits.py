@@ -54,7 +54,7 @@ def _count(n: float) -> str:
     return f"{n:,}" if isinstance(n, int) else f"{n:,g}"
 
 
-FILE_BYTES = Limit(64 * 2**20, "NAVOPT_MAX_FILE_BYTES", "bytes")  # a scenario or map file
+FILE_BYTES = Limit(64 * 2**20, "NAVOPT_MAX_FILE_BYTES", "bytes")  # a scenario, map, result file
 YAML_BYTES = Limit(2**20, "NAVOPT_MAX_YAML_BYTES", "bytes")  # a ROS map.yaml
 JSON_DEPTH = Limit(64, "NAVOPT_MAX_JSON_DEPTH", "levels")  # nested arrays and objects
 INT_DIGITS = Limit(20, "NAVOPT_MAX_INT_DIGITS", "digits")  # one integer in a JSON file

@@ -9,7 +9,6 @@ feasible member of its final front with the least weighted fitness (eq. 12).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
@@ -29,7 +28,7 @@ from pydantic import (
 from pymoo.core.callback import Callback
 from pymoo.optimize import minimize
 
-from navopt import kernel_cache
+from navopt import kernel_cache, limits
 from navopt.algorithms.termination import PAPER_STOP, StallTermination, StopRule, optimum
 from navopt.evaluation.judge import judge
 from navopt.evaluation.problem import Evaluation, NavigationProblem, evaluate
@@ -110,6 +109,13 @@ class ResultError(ValueError):
     """A result file that cannot be used; the message names the file and the field."""
 
 
+# What a figure of a result draws, bounded: the points of its path or of its optimum (a
+# navigated path has at most max_steps + 1, 100,001; 3 M took a plot 15 s and 0.9 GB) and its
+# history's rows (one a generation; --max-generations is at most 100,000).
+_PATH_POINTS = 1_000_000
+_HISTORY_ROWS = 1_000_000
+
+
 class _HistoryRow(BaseModel):
     generation: Annotated[int, Strict()]
     evaluations: Annotated[int, Strict()]
@@ -126,16 +132,16 @@ class _ResultFile(BaseModel):
     algorithm: Annotated[str, Strict()] = "?"
     seed: Annotated[int, Strict()] | None = None
     params: dict[str, Any] | None = None
-    path: Annotated[list[XY], Field(min_length=1)]
+    path: Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)]
     fitness: Finite | None = None
     metrics: dict[str, Finite | None] = Field(default_factory=dict)
     evaluations: Annotated[int, Strict()] | None = None
     time_s: Finite | None = None
     stop_reason: Annotated[str, Strict()] | None = None
-    history: list[_HistoryRow] = Field(default_factory=list)
+    history: Annotated[list[_HistoryRow], Field(max_length=_HISTORY_ROWS)] = []
     reference_clearance: Finite | None = None
-    optimal_path: list[XY] | None = None
-    optimal_path_same_clearance: list[XY] | None = None
+    optimal_path: Annotated[list[XY], Field(max_length=_PATH_POINTS)] | None = None
+    optimal_path_same_clearance: Annotated[list[XY], Field(max_length=_PATH_POINTS)] | None = None
     scenario_spec: dict[str, Any] | None = None
 
     @field_validator("params")
@@ -156,12 +162,9 @@ def read_result(path: str | FilePath) -> dict[str, Any]:
     """A result file written by `SolveResult.to_dict()` (`navopt solve --out`) or by
     `PlanResult.to_dict()` (`navopt plan --out`), checked for everything the figures read;
     raises ResultError naming the file and the field."""
-    try:
-        data = json.loads(FilePath(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ResultError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ResultError(f"{path}: invalid JSON: {exc}") from None
+    # Within navopt.limits (a FIFO, a nesting or integer bomb, a huge file are refused); the
+    # schema names a NaN's field.
+    data = limits.load_json(path, ResultError, finite=False)
     if not isinstance(data, dict):
         raise ResultError(f"{path}: top level must be a JSON object")
     try:

@@ -5,6 +5,7 @@ characters in user strings, library warnings before an error."""
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import sys
 import time
@@ -147,12 +148,24 @@ def test_a_size_beyond_the_limit_is_refused_in_seconds(tmp_path, monkeypatch, ar
     assert not (tmp_path / "study.db").exists()
 
 
-@pytest.mark.parametrize("command", [["solve"], ["pareto", "--out", "front"]])
-def test_a_negative_seed_is_bad_input(tmp_path, monkeypatch, command):
+@pytest.mark.parametrize("seed", ["-1", str(2**64)])
+@pytest.mark.parametrize(
+    "command", [["solve"], ["pareto", "--out", "front"], ["tune", "--out", "t.json"]]
+)
+def test_a_seed_below_0_or_over_64_bits_is_bad_input(tmp_path, monkeypatch, command, seed):
+    """Over 64 bits a seed would be written into a result that navopt's readers refuse."""
     monkeypatch.chdir(tmp_path)
-    res = invoke(command[0], ENV1, *command[1:], "--seed", "-1")
-    one_error_line(res, "--seed -1", "non-negative")
+    res = invoke(command[0], ENV1, *command[1:], "--seed", seed)
+    one_error_line(res, f"--seed {seed}", "non-negative integer of at most 64 bits")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_largest_seed_gives_a_result_navopt_reads_back(tmp_path):
+    out = tmp_path / "r.json"
+    res = invoke("solve", ENV1, "--max-evals", "50", "--seed", str(2**64 - 1), "--out", out)
+    assert res.exit_code == 0, res.output
+    res = invoke("plot", out, "--out", tmp_path / "r.png")
+    assert res.exit_code == 0, res.output
 
 
 def test_ompl_seeds_are_one_to_one_or_refused():
@@ -244,3 +257,36 @@ def test_a_study_report_folder_may_not_be_its_store(tmp_path):
     res = invoke("study", ENV1, "--algo", "ga", "--store", both, "--out", both)
     one_error_line(res, f"--out {both}", f"--store {both}")
     assert not both.exists()
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        ("fifo", "it is a FIFO, not a regular file"),
+        ('{"path": ' + "[" * 10_000 + "]" * 10_000 + "}", "nesting depth: 10,001 levels"),
+        ('{"seed": ' + "9" * 30 + "}", "an integer: 30 digits"),
+    ],
+    ids=["fifo", "deep", "long-integer"],
+)
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["plot", "RESULT", "--out", "r.png"],
+        ["field", str(ENV1), "--result", "RESULT", "--plot", "r.png"],
+        ["compare", "RESULT", "--params", ",".join(["1"] * 7), "--out", "r.png"],
+    ],
+    ids=["plot", "field", "compare"],
+)
+def test_a_hostile_result_file_is_refused_within_the_limits(tmp_path, command, bad, message):
+    """Result files are read within navopt.limits, like every other input: a FIFO used to hang
+    `plot`, and nesting or a long integer were internal errors (exit 1)."""
+    result = tmp_path / "result.json"
+    if bad == "fifo":
+        os.mkfifo(result)
+    else:
+        result.write_text(bad)
+    started = time.perf_counter()
+    res = invoke(*[str(result) if a == "RESULT" else a for a in command])
+    assert time.perf_counter() - started < 20
+    one_error_line(res, "result.json", message)
+    assert not (tmp_path / "r.png").exists()
