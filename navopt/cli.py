@@ -174,6 +174,8 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
             options[key.strip()] = json.loads(raw)
         except json.JSONDecodeError:
             options[key.strip()] = raw
+        except (ValueError, RecursionError):  # an integer past 4,300 digits, nesting past the stack
+            raise UsageProblem(f"--option {key.strip()}: a value navopt cannot read") from None
     return options
 
 

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 
+from navopt import limits
+
 GROUP = "navopt.algorithms"
 PLANNERS = "navopt.planners"
 # What a plugin of each group is called in messages.
@@ -84,8 +86,10 @@ class LoadedPlugin:
         try:
             return self.factory(**options)
         except (TypeError, ValueError) as exc:
+            # Bounded: a user's value (or a plugin's message quoting it) may be any length.
             raise PluginError(
-                f"{self.found.kind} {self.name!r} rejected its options {options}: {exc}"
+                f"{self.found.kind} {self.name!r} rejected its options {limits.shown(options)}: "
+                f"{limits.shown_text(str(exc))}"
             ) from exc
 
 

@@ -290,3 +290,19 @@ def test_a_hostile_result_file_is_refused_within_the_limits(tmp_path, command, b
     assert time.perf_counter() - started < 20
     one_error_line(res, "result.json", message)
     assert not (tmp_path / "r.png").exists()
+
+
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        ("pop_size=" + "9" * 5000, "--option pop_size: a value navopt cannot read"),
+        ("pop_size=" + "x" * 100_000, "algorithm 'hgsa' rejected its options {'pop_size': 'xx"),
+        ("k" * 100_000 + "=3", "algorithm 'hgsa' rejected its options {'kkk"),
+    ],
+    ids=["5000-digits", "long-value", "long-key"],
+)
+def test_an_option_value_is_read_and_shown_within_bounds(option, message):
+    """A 5,000-digit integer was an internal error; a long value was echoed whole, twice."""
+    res = invoke("solve", ENV1, "--max-evals", "50", "-o", option)
+    one_error_line(res, message)
+    assert len(res.stderr) < 1000
