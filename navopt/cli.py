@@ -20,6 +20,7 @@ from typing import Annotated, Any
 
 import typer
 
+from navopt import limits
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS, StopRule
 from navopt.options import MAX_POPULATION, options_text
 from navopt.terminal import printable
@@ -824,7 +825,8 @@ def _params_from_text(text: str):
             values = dict(zip(PARAM_NAMES, map(float, parts), strict=True))
         return FieldParams.from_dict(values)
     except ValueError as exc:
-        raise UsageProblem(f"--params {text!r}: {exc}") from None
+        why = limits.shown_text(str(exc))  # float()'s message quotes the value
+        raise UsageProblem(f"--params {limits.shown(text)}: {why}") from None
 
 
 def _params_of(result: dict[str, Any], path: Path):

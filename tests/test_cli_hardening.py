@@ -306,3 +306,10 @@ def test_an_option_value_is_read_and_shown_within_bounds(option, message):
     res = invoke("solve", ENV1, "--max-evals", "50", "-o", option)
     one_error_line(res, message)
     assert len(res.stderr) < 1000
+
+
+@pytest.mark.parametrize("value", ["9" * 5000, "z" * 5000])
+def test_a_long_params_value_is_shown_cut_short(tmp_path, value):
+    res = invoke("field", ENV1, "--params", f"q_goal={value}", "--plot", tmp_path / "f.png")
+    one_error_line(res, "--params 'q_goal=")
+    assert len(res.stderr) < 500 and not (tmp_path / "f.png").exists()
