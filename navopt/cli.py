@@ -170,7 +170,7 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
     for pair in pairs or []:
         key, sep, raw = pair.partition("=")
         if not sep or not key.strip():
-            raise UsageProblem(f"--option {pair!r}: expected key=value")
+            raise UsageProblem(f"--option {limits.shown(pair)}: expected key=value")
         try:
             options[key.strip()] = json.loads(raw)
         except json.JSONDecodeError:
@@ -304,8 +304,9 @@ def _scenario_of_result(result: dict[str, Any], result_path: Path, scenario: Pat
         differing = [k for k in mine if k != "description" and mine[k] != theirs.get(k)]
     if differing:
         raise UsageProblem(
-            f"--scenario {scenario}: scenario {given.name!r} is not the one {result_path} was "
-            f"solved on ({result['scenario']!r}): {', '.join(differing)} differ"
+            f"--scenario {scenario}: scenario {limits.shown(given.name)} is not the one "
+            f"{result_path} was solved on ({limits.shown(result['scenario'])}): "
+            f"{', '.join(differing)} differ"
         )
     return given
 
@@ -721,7 +722,7 @@ def _xy(text: str, option: str) -> tuple[float, float]:
     except ValueError:
         x = y = math.nan
     if not (math.isfinite(x) and math.isfinite(y)):
-        raise UsageProblem(f"{option} {text!r}: expected X,Y with two finite numbers")
+        raise UsageProblem(f"{option} {limits.shown(text)}: expected X,Y with two finite numbers")
     return x, y
 
 
@@ -732,7 +733,9 @@ def _box(text: str, option: str) -> tuple[float, float, float, float]:
     except ValueError:
         values = ()
     if not (len(values) == 4 and all(map(math.isfinite, values))):
-        raise UsageProblem(f"{option} {text!r}: expected X0,Y0,X1,Y1 with four finite numbers")
+        raise UsageProblem(
+            f"{option} {limits.shown(text)}: expected X0,Y0,X1,Y1 with four finite numbers"
+        )
     return values
 
 
@@ -1102,7 +1105,7 @@ def _budgets(text: str) -> list[int]:
         budgets = []
     if not budgets or min(budgets) < 1 or len(budgets) > MAX_BUDGETS:
         raise UsageProblem(
-            f"--budgets {text!r}: expected 1 to {MAX_BUDGETS} positive whole numbers "
+            f"--budgets {limits.shown(text)}: expected 1 to {MAX_BUDGETS} positive whole numbers "
             "separated by commas"
         )
     return budgets

@@ -313,3 +313,31 @@ def test_a_long_params_value_is_shown_cut_short(tmp_path, value):
     res = invoke("field", ENV1, "--params", f"q_goal={value}", "--plot", tmp_path / "f.png")
     one_error_line(res, "--params 'q_goal=")
     assert len(res.stderr) < 500 and not (tmp_path / "f.png").exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["solve", str(ENV1), "-o", "x" * 100_000],
+        ["go", "t.json", "--scenario", str(ENV1), "--start", "1;" * 50_000, "--goal", "1,1"],
+        [
+            "import",
+            "m.map",
+            "--start",
+            "1,1",
+            "--goal",
+            "2,2",
+            "--bounds",
+            "0;" * 50_000,
+            "--out",
+            "o.json",
+        ],  # fmt: skip
+    ],
+    ids=["option", "start", "bounds"],
+)
+def test_a_long_malformed_argument_is_shown_cut_short(tmp_path, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "m.map").write_text("type octile\nheight 2\nwidth 2\nmap\n..\n..\n")
+    res = invoke(*args)
+    assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.output[:300]
+    assert len(res.stderr) < 300
