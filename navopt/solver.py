@@ -134,7 +134,7 @@ class _ResultFile(BaseModel):
     params: dict[str, Any] | None = None
     path: Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)]
     fitness: Finite | None = None
-    metrics: dict[str, Finite | None] = Field(default_factory=dict)
+    metrics: dict[str, Finite | None]  # every writer has them; the figures read d_min
     evaluations: Annotated[int, Strict()] | None = None
     time_s: Finite | None = None
     stop_reason: Annotated[str, Strict()] | None = None
@@ -158,6 +158,13 @@ class _ResultFile(BaseModel):
         return self
 
 
+class _TuningResult(_ResultFile):
+    """A map-level tuning's result in a study (navopt.study.worker): its field, no path."""
+
+    params: dict[str, Any]
+    path: Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)] | None = None
+
+
 def read_result(path: str | FilePath) -> dict[str, Any]:
     """A result file written by `SolveResult.to_dict()` (`navopt solve --out`) or by
     `PlanResult.to_dict()` (`navopt plan --out`), checked for everything the figures read;
@@ -167,11 +174,18 @@ def read_result(path: str | FilePath) -> dict[str, Any]:
     data = limits.load_json(path, ResultError, finite=False)
     if not isinstance(data, dict):
         raise ResultError(f"{path}: top level must be a JSON object")
-    try:
-        _ResultFile.model_validate(data)
-    except ValidationError as exc:
-        raise ResultError(f"{path}: {describe_validation_error(exc)}") from None
+    check_result(data, str(path))
     return data
+
+
+def check_result(data: dict[str, Any], where: str, error: type[Exception] = ResultError) -> None:
+    """Raise `error` naming `where` and the field unless `data` holds what the figures and
+    reports read of a result (a study's stored ones too: a map-level tuning's has no path)."""
+    schema = _TuningResult if data.get("map_tuning") is True else _ResultFile
+    try:
+        schema.model_validate(data)
+    except ValidationError as exc:
+        raise error(f"{where}: {describe_validation_error(exc)}") from None
 
 
 class _History(Callback):

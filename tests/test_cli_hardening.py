@@ -81,6 +81,28 @@ def _sql(path: Path, statement: str) -> None:
         ("UPDATE runs SET result = '{\"path\": [1, '", "run env1/ga/0: result: not valid JSON"),
         ("UPDATE runs SET result = '[1, 2]'", "run env1/ga/0: result: not a JSON object"),
         ("UPDATE study SET scenarios = 'x'", "study.scenarios: not valid JSON"),
+        # What the report reads of a result: each was a KeyError (exit 1), and nesting past
+        # Python's stack a RecursionError.
+        (
+            "UPDATE runs SET result = json_remove(result, '$.path')",
+            "run env1/ga/0: result: path: missing",
+        ),
+        (
+            "UPDATE runs SET result = json_remove(result, '$.metrics')",
+            "run env1/ga/0: result: metrics: miss",
+        ),
+        (
+            "UPDATE runs SET result = json_remove(result, '$.params')",
+            "run env1/ga/0: result: params: miss",
+        ),
+        (
+            "UPDATE runs SET result = json_set(result, '$.path[0]', json('[\"a\", 1]'))",
+            r"run env1/ga/0: result: path\[0\]\[0\]: Input should be a valid number",
+        ),
+        (
+            f"UPDATE runs SET anytime = '{'[' * 100_000}{']' * 100_000}'",
+            "run env1/ga/0: anytime: not valid JSON",
+        ),
     ],
 )
 def test_a_bad_stored_value_is_bad_input_naming_the_store_and_the_run(

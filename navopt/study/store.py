@@ -17,10 +17,12 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from navopt import limits
 from navopt.evaluation.metrics import METRIC_NAMES
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
+from navopt.solver import check_result
 from navopt.study.anytime import anytime
 from navopt.study.definition import (
     RunKey,
@@ -240,8 +242,9 @@ class StudyStore:
         """A JSON value stored in the store, or a StudyError naming the store and where."""
         try:
             return json.loads(text)
-        except (TypeError, ValueError) as exc:
-            raise StudyError(f"{self.path}: {where}: not valid JSON ({exc})") from None
+        except (TypeError, ValueError, RecursionError) as exc:  # RecursionError: deep nesting
+            why = limits.shown_text(str(exc))
+            raise StudyError(f"{self.path}: {where}: not valid JSON ({why})") from None
 
     def _write_definition(self, d: StudyDefinition) -> None:
         scenarios = [
@@ -317,6 +320,9 @@ class StudyStore:
             data["result"] = self._parsed(data["result"], f"{run}: result")
             if not isinstance(data["result"], dict):
                 raise StudyError(f"{self.path}: {run}: result: not a JSON object")
+            check_result(data["result"], f"{self.path}: {run}: result", StudyError)
+            if data["kind"] == "algorithm" and data["result"].get("params") is None:
+                raise StudyError(f"{self.path}: {run}: result: params: missing")
         for name in ("anytime", "hypervolume"):
             if data[name] is not None:
                 data[name] = self._parsed(data[name], f"{run}: {name}")
