@@ -104,6 +104,7 @@ def _sql(path: Path, statement: str) -> None:
             "run env1/ga/0: anytime: not valid JSON",
         ),
     ],
+    ids=lambda value: value if len(value) < 80 else f"{value[:40]}...",
 )
 def test_a_bad_stored_value_is_bad_input_naming_the_store_and_the_run(
     stored, tmp_path, statement, needle
