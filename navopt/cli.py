@@ -1350,14 +1350,13 @@ def go_query(
             _write_run(result, bound.scenario.with_query(*query), out, plot, as_json,
                        summary=lambda: _go_summary(result))  # fmt: skip
         else:
-            results = bound.go_many(read_queries(pairs), str(pairs))
+            shown = partial(_echo_answer, as_json)  # each line as its query is answered
+            results = bound.go_many(read_queries(pairs), str(pairs), each=shown)
             if out is not None:
                 from navopt.files import write_json
 
                 with _writing("--out"):
                     write_json(out, results)
-            for result in results:
-                typer.echo(json.dumps(result) if as_json else _go_summary(result))
         # After the answers, as a refused query must end in its one error line.
         typer.echo(
             printable(
@@ -1366,6 +1365,10 @@ def go_query(
             ),
             err=True,
         )
+
+
+def _echo_answer(as_json: bool, result: dict[str, Any]) -> None:
+    typer.echo(json.dumps(result) if as_json else _go_summary(result))
 
 
 def _go_summary(result: dict[str, Any]) -> str:

@@ -253,6 +253,19 @@ def test_navopt_go_gives_the_path_navigate_gives(tuned_file, env2, tmp_path):
     assert result["scenario_spec"]["start"] == [30, 2]
 
 
+def test_a_batch_hands_over_each_answer_before_the_next_is_computed(tuned_file):
+    bound = read_tuned(tuned_file).on(Scenario.load(ENV2))
+    seen = []
+
+    def stop_after_one(result):
+        seen.append(result["path"][0])
+        raise KeyboardInterrupt  # as a user's Ctrl-C while the batch streams
+
+    with pytest.raises(KeyboardInterrupt):
+        bound.go_many([[[30, 2], [3, 20]], [[2, 2], [38, 38]]], "pairs", each=stop_after_one)
+    assert seen == [[30, 2]]
+
+
 def test_navopt_go_answers_a_batch(tuned_file, tmp_path):
     pairs = tmp_path / "pairs.csv"
     pairs.write_text("sx,sy,gx,gy\n30,2,3,20\n2,2,38,38\n")

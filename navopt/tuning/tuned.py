@@ -143,11 +143,19 @@ class TunedMap:
         self.free.check(np.array([[start, goal]], dtype=float), source)
         return answer(self.scenario, self.tuned, start, goal)
 
-    def go_many(self, queries, source: str) -> list[dict[str, Any]]:
-        """`go` for each of `queries` ((n, 2, 2)), all checked before the first is answered."""
+    def go_many(
+        self, queries, source: str, each: Callable[[dict[str, Any]], None] | None = None
+    ) -> list[dict[str, Any]]:
+        """`go` for each of `queries` ((n, 2, 2)), all checked before the first is answered;
+        `each` is given every answer as it comes (a long batch's output, streamed)."""
         queries = np.asarray(queries, dtype=float).reshape(-1, 2, 2)
         self.free.check(queries, source)
-        return [answer(self.scenario, self.tuned, s, g) for s, g in queries]
+        results = []
+        for s, g in queries:
+            results.append(answer(self.scenario, self.tuned, s, g))
+            if each is not None:
+                each(results[-1])
+        return results
 
 
 def go(tuned: TunedField, scenario: Scenario, start, goal) -> dict[str, Any]:
