@@ -22,6 +22,7 @@ import typer
 
 from navopt import limits
 from navopt.algorithms.termination import MAX_GENERATIONS, STALL_GENERATIONS, StopRule
+from navopt.files import json_line
 from navopt.options import MAX_POPULATION, options_text
 from navopt.terminal import printable
 
@@ -429,7 +430,7 @@ def _write_run(document, spec, out, plot, as_json: bool, summary) -> None:
 
         with _writing("--plot"):
             save(result_figure(document, spec), plot)
-    typer.echo(json.dumps(document) if as_json else summary())
+    typer.echo(json_line(document) if as_json else summary())
 
 
 def _state(reached: bool, collision: bool) -> str:
@@ -670,7 +671,7 @@ def algos(as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] =
             GROUP, lambda p: "multi-objective" if p.multi_objective else "single-objective", notes
         ) + _plugin_rows(PLANNERS, lambda p: "planner", notes)
         if as_json:
-            typer.echo(json.dumps(rows))
+            typer.echo(json_line(rows))
             return
         from rich.console import Console
         from rich.table import Table
@@ -983,7 +984,7 @@ def pareto(
             with _writing("--out"):
                 save(figure, out / FRONT_FILES[1])
         if as_json:
-            typer.echo(json.dumps(document))
+            typer.echo(json_line(document))
         else:
             hv = document["hypervolume"]
             extra = ""
@@ -1278,7 +1279,7 @@ def tune_map(
         with _writing("--out"):
             outcome.field.write(out)
         document = {**outcome.field.to_dict(), "time_s": outcome.time_s, "latency": outcome.latency}
-        typer.echo(json.dumps(document) if as_json else _tune_summary(outcome, out))
+        typer.echo(json_line(document) if as_json else _tune_summary(outcome, out))
 
 
 def _tune_summary(outcome, out: Path) -> str:
@@ -1368,7 +1369,7 @@ def go_query(
 
 
 def _echo_answer(as_json: bool, result: dict[str, Any]) -> None:
-    typer.echo(json.dumps(result) if as_json else _go_summary(result))
+    typer.echo(json_line(result) if as_json else _go_summary(result))
 
 
 def _go_summary(result: dict[str, Any]) -> str:

@@ -179,16 +179,22 @@ def write_text(path: str | Path, text: str) -> None:
 
 def write_json(path: str | Path, data) -> None:
     """Strict JSON: a non-finite number (d_min with no obstacle in sight is inf) becomes null."""
-    write_text(path, json.dumps(_finite(data), indent=2, allow_nan=False) + "\n")
+    write_text(path, json.dumps(strict(data), indent=2, allow_nan=False) + "\n")
 
 
-def _finite(value):
+def json_line(data) -> str:
+    """`data` as one line of strict JSON, as write_json writes it (the CLI's --json output)."""
+    return json.dumps(strict(data), allow_nan=False)
+
+
+def strict(value):
+    """A copy of `value` with every non-finite float as None: strict JSON has no inf or NaN."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
+        return {k: strict(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
+        return [strict(v) for v in value]
     return value
 
 

@@ -5,6 +5,7 @@ characters in user strings, library warnings before an error."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import sys
@@ -364,3 +365,22 @@ def test_a_long_malformed_argument_is_shown_cut_short(tmp_path, monkeypatch, arg
     res = invoke(*args)
     assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.output[:300]
     assert len(res.stderr) < 300
+
+
+def test_a_stored_result_with_no_obstacle_in_sight_reads_back(tmp_path):
+    """d_min is inf where no obstacle is in sight, and a store keeps it so: the stored result
+    is checked as its file would hold it (inf as null), not refused."""
+    data = {**Scenario.load(ENV1).to_dict(), "name": "open", "obstacles": []}
+    scenario = tmp_path / "open.json"
+    scenario.write_text(json.dumps(data))
+    path = tmp_path / "s.db"
+    definition = StudyDefinition.build([str(scenario)], ["ga"], 1)
+    (key,) = definition.keys()
+    result = solve(Scenario.load(scenario), "ga", seed=key.seed, options={"pop_size": 4})
+    assert result.metrics["d_min"] == math.inf
+    reply = {"status": "ok", "result": result.to_dict(), "worker": "test"}
+    with StudyStore.create_or_resume(path, definition) as db:
+        db.put(row_from_reply(key, "algorithm", reply, attempts=1))
+    write_report(path, tmp_path / "report")
+    res = invoke("solve", scenario, "--max-evals", "50", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["metrics"]["d_min"] is None

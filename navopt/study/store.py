@@ -20,6 +20,7 @@ from typing import Any
 from navopt import limits
 from navopt.evaluation.metrics import METRIC_NAMES
 from navopt.evaluation.problem import OBJECTIVE_NAMES
+from navopt.files import strict
 from navopt.params import PARAM_NAMES
 from navopt.scenario import Scenario
 from navopt.solver import check_result
@@ -320,7 +321,9 @@ class StudyStore:
             data["result"] = self._parsed(data["result"], f"{run}: result")
             if not isinstance(data["result"], dict):
                 raise StudyError(f"{self.path}: {run}: result: not a JSON object")
-            check_result(data["result"], f"{self.path}: {run}: result", StudyError)
+            # Stored as json.dumps wrote it (d_min inf where no obstacle is in sight): checked
+            # as a result file holds it, inf as null.
+            check_result(strict(data["result"]), f"{self.path}: {run}: result", StudyError)
             if data["kind"] == "algorithm" and data["result"].get("params") is None:
                 raise StudyError(f"{self.path}: {run}: result: params: missing")
         for name in ("anytime", "hypervolume"):
