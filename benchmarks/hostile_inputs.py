@@ -408,7 +408,47 @@ def cases() -> list[Case]:
              write("s.json", scenario(name="evil\x1b[2J\x1b[31m\nforged line\r")),
              [["validate", "s.json"],
               ["solve", "s.json", "--max-evals", "20", "-o", "pop_size=4"]]),
+        # found in stop 30, on the readers the issue's passes did not reach
+        Case("result-fifo", "stop 30: hangs", fifo("r.json"), [PLOT]),
+        Case("result-nesting-1e5", "stop 30: " + EXIT_1, write("r.json", nested_json(10**5)),
+             [PLOT]),
+        Case("result-78mb-history", "stop 30: 15 s, 2.9 GB", write("r.json", long_history),
+             [PLOT]),
+        Case("seed-30-digits", "stop 30: a result plot refuses", WRITE_ENV1,
+             [["solve", "env1.json", "--max-evals", "20", "--seed", "9" * 30, "--out", "r.json"]]),
+        Case("store-no-metrics", "stop 30: KeyError (exit 1)", WRITE_ENV1, [STUDY],
+             setup=[STUDY, sql("UPDATE runs SET result = json_remove(result, '$.metrics')")]),
+        Case("store-anytime-nesting-1e5", "stop 30: RecursionError (exit 1)", WRITE_ENV1,
+             [STUDY], setup=[STUDY, sql(f"UPDATE runs SET anytime = '{nested_json(10**5)}'")]),
+        Case("suite-100000-instances", "stop 30: 200 s and 1 GB before a run",
+             write("big-v1.json", big_suite), [["bench", "big-v1.json", "--algo", "random"]]),
+        Case("queries-csv-2e6", "stop 30: 7.1 s, 750 MB before refusing",
+             both(WRITE_ENV1, write("q.csv", lambda: "sx,sy,gx,gy\n" + "2,2,38,38\n" * 2_000_000)),
+             [["tune", "env1.json", "--pairs", "q.csv", "--out", "t.json"]]),
+        Case("option-5000-digits", "stop 30: " + EXIT_1, WRITE_ENV1,
+             [["solve", "env1.json", "-o", "pop_size=" + "9" * 5000]]),
+        Case("option-100000-characters", "stop 30: 200 KB of stderr", WRITE_ENV1,
+             [["solve", "env1.json", "-o", "pop_size=" + "x" * 100_000]]),
     ]  # fmt: skip
+
+
+PLOT = ["plot", "r.json", "--out", "r.png"]
+
+
+def fifo(name: str) -> Callable[[Path], None]:
+    return lambda where: os.mkfifo(where / name)
+
+
+def long_history() -> str:
+    """A result of env1 whose history has 1,600,000 rows (78 MB)."""
+    rows = ",".join('{"generation": 0, "evaluations": 1, "best": 1.0}' for _ in range(1_600_000))
+    return f'{{"scenario": "env1", "path": [[2, 2]], "metrics": {{}}, "history": [{rows}]}}'
+
+
+def big_suite() -> str:
+    """A suite of 100,000 instances (refused on their count, before any is read)."""
+    entry = {"name": "e", "scenario": "env1.json", "sha256": "0" * 64}
+    return json.dumps({"suite": "big", "version": 1, "instances": [entry] * 100_000})
 
 
 # -- running ------------------------------------------------------------------------------------
@@ -506,7 +546,8 @@ def run_case(case: Case, timeout: float, max_mb: float) -> list[dict]:
             if callable(step):
                 step(where)
                 continue
-            row = {"case": case.name, "command": env + "navopt " + " ".join(step), "issue": issue}
+            command = env + "navopt " + shown_text(" ".join(step), 120)  # a 5,000-digit option
+            row = {"case": case.name, "command": command, "issue": issue}
             if failed:
                 rows.append({**row, **dict.fromkeys(COLUMNS[3:], "-"), "verdict": "not run"})
                 continue
