@@ -193,6 +193,19 @@ def test_written_scenario_is_fitted_to_the_map():
     )
 
 
+@pytest.mark.parametrize("tolerance", [1e-320, 1e-5])
+def test_a_tolerance_no_step_can_reach_the_goal_with_is_refused_naming_the_least(tolerance):
+    """Steps are at most 2·Tol and max_steps at most 100,000: below a tolerance that covers the
+    path, the scenario could never reach its goal (and a denormal one was an OverflowError)."""
+    start, goal = (0.5, -5.5), (9.5, -5.5)
+    with pytest.raises(MapError, match=r"--tolerance .* give --tolerance (\S+) or more$") as e:
+        import_map(MAPS / "grid.map", start, goal, tolerance=tolerance)
+    least = float(re.search(r"give --tolerance (\S+) or more", str(e.value))[1])
+    data = import_map(MAPS / "grid.map", start, goal, tolerance=least)
+    shortest = float(re.search(r"shortest path (\S+)\.$", data["description"])[1])
+    assert data["max_steps"] * data["param_bounds"]["step"][1] >= 1.5 * shortest
+
+
 def test_start_inside_an_obstacle_or_outside_the_map_is_refused():
     with pytest.raises(MapError, match=r"grid\.map: start: .* obstacles\[\d\]"):
         import_map(MAPS / "grid.map", (1.5, -1.5), (9.5, -5.5))

@@ -145,7 +145,16 @@ def import_map(
     )
     data["tolerance"] = tol
     step = [min(unit / 5, tol), min(unit, 2 * tol)]
-    data["max_steps"] = min(MAX_STEPS_LIMIT, max(50, math.ceil(1.5 * shortest / step[0])))
+    if 1.5 * shortest > MAX_STEPS_LIMIT * step[1]:  # no step it may take reaches the goal
+        given = "--tolerance" if tolerance is not None else "the fitted tolerance"
+        least = _two_digits(0.75 * shortest / MAX_STEPS_LIMIT, math.ceil)
+        raise MapError(
+            f"{path}: {given} {tol:g}: steps of at most {step[1]:g} cannot cover 1.5 times the "
+            f"shortest path ({shortest:.4g}) in {MAX_STEPS_LIMIT:,} steps, max_steps' limit; "
+            f"give --tolerance {least:g} or more"
+        )
+    steps = 1.5 * shortest / step[0]  # below the limit's ceiling: a tiny step's ratio is inf
+    data["max_steps"] = min(MAX_STEPS_LIMIT, max(50, math.ceil(min(steps, MAX_STEPS_LIMIT))))
     data["weights"] = _weights_in(unit)
     data["param_bounds"] = {
         **data["param_bounds"],
@@ -218,10 +227,11 @@ def _weights_in(unit: float) -> dict[str, float]:
     return {name: weight * scale[name] for name, weight in DEFAULT_WEIGHTS.items()}
 
 
-def _two_digits(x: float) -> float:
-    """x rounded down to two significant digits (0.99975 → 0.99), for readable settings."""
+def _two_digits(x: float, rounding=math.floor) -> float:
+    """x rounded down (or up, with math.ceil) to two significant digits (0.99975 → 0.99), for
+    readable settings."""
     magnitude = 10.0 ** (math.floor(math.log10(x)) - 1)
-    return math.floor(x / magnitude) * magnitude
+    return rounding(x / magnitude) * magnitude
 
 
 def _checked(path: Path, data: dict) -> Scenario:
