@@ -469,6 +469,14 @@ def test_an_unreachable_scheduler_fails_fast(tmp_path):
     assert address in str(info.value)
 
 
+def test_a_scheduler_address_of_any_length_is_shown_cut_short(tmp_path):
+    """Dask's message repeats the address: a 5,000-character one made a 10 KB error line."""
+    with pytest.raises(StudyError) as info:
+        run_small(tmp_path / "s.db", runs=1, scheduler="x" * 5000, scheduler_timeout=2)
+    assert str(info.value).startswith("cannot reach the Dask scheduler at xxx")
+    assert len(str(info.value)) < 500
+
+
 # --------------------------------------------------------------------------------------------
 # Workers that die or raise
 

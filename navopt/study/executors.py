@@ -9,6 +9,7 @@ import os
 import threading
 from concurrent.futures import Executor, ProcessPoolExecutor
 
+from navopt.limits import shown_text
 from navopt.study.definition import StudyError
 
 SCHEDULER_TIMEOUT = 10.0  # s: how long to try to reach a Dask scheduler before giving up
@@ -87,9 +88,9 @@ class DaskCluster(Backend):
         try:
             self.client = Client(address, timeout=timeout, set_as_default=False)
         except Exception as exc:  # OSError (timed out), ValueError (bad address), ...
-            raise StudyError(
-                f"cannot reach the Dask scheduler at {address} within {timeout:g} s: "
-                f"{type(exc).__name__}: {exc}"
+            raise StudyError(  # Dask's message repeats the address, which may be any length
+                f"cannot reach the Dask scheduler at {shown_text(address, 100)} within "
+                f"{timeout:g} s: {type(exc).__name__}: {shown_text(str(exc), 200)}"
             ) from None
         workers = self.client.scheduler_info().get("workers", {})
         self.description = f"Dask cluster at {address} ({len(workers)} workers)"
