@@ -153,8 +153,7 @@ def import_map(
             f"shortest path ({shortest:.4g}) in {MAX_STEPS_LIMIT:,} steps, max_steps' limit; "
             f"give --tolerance {least:g} or more"
         )
-    steps = 1.5 * shortest / step[0]  # below the limit's ceiling: a tiny step's ratio is inf
-    data["max_steps"] = min(MAX_STEPS_LIMIT, max(50, math.ceil(min(steps, MAX_STEPS_LIMIT))))
+    data["max_steps"] = min(MAX_STEPS_LIMIT, max(50, math.ceil(1.5 * shortest / step[0])))
     data["weights"] = _weights_in(unit)
     data["param_bounds"] = {
         **data["param_bounds"],
