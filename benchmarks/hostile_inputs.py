@@ -308,7 +308,7 @@ def cases() -> list[Case]:
         Case("svg-1000-rects", "accepted by design (docs: 5.6 s)", write("m.svg", rects(1000)),
              [imported("m.svg", "0.2,-0.2", "100.8,-63.3"), list(SOLVE)]),
         Case("ros-fifo-image", "hangs",
-             both(write("m.yaml", ros_yaml("m.pgm")), lambda w: os.mkfifo(w / "m.pgm")),
+             both(write("m.yaml", ros_yaml("m.pgm")), fifo("m.pgm")),
              [imported("m.yaml", "0.01,0.01", "0.02,0.02")]),
         Case("ros-pillow-bomb-20000", EXIT_1,
              both(write("m.yaml", ros_yaml("m.png")), png_blank("m.png", 20_000)),
