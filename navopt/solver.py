@@ -114,6 +114,7 @@ class ResultError(ValueError):
 # history's rows (one a generation; --max-generations is at most 100,000).
 _PATH_POINTS = 1_000_000
 _HISTORY_ROWS = 1_000_000
+_Polyline = Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)]
 
 
 class _HistoryRow(BaseModel):
@@ -132,7 +133,7 @@ class _ResultFile(BaseModel):
     algorithm: Annotated[str, Strict()] = "?"
     seed: Annotated[int, Strict()] | None = None
     params: dict[str, Any] | None = None
-    path: Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)]
+    path: _Polyline
     fitness: Finite | None = None
     metrics: dict[str, Finite | None]  # every writer has them; the figures read d_min
     evaluations: Annotated[int, Strict()] | None = None
@@ -140,8 +141,8 @@ class _ResultFile(BaseModel):
     stop_reason: Annotated[str, Strict()] | None = None
     history: Annotated[list[_HistoryRow], Field(max_length=_HISTORY_ROWS)] = []
     reference_clearance: Finite | None = None
-    optimal_path: Annotated[list[XY], Field(max_length=_PATH_POINTS)] | None = None
-    optimal_path_same_clearance: Annotated[list[XY], Field(max_length=_PATH_POINTS)] | None = None
+    optimal_path: _Polyline | None = None
+    optimal_path_same_clearance: _Polyline | None = None
     scenario_spec: dict[str, Any] | None = None
 
     @field_validator("params")
@@ -162,7 +163,7 @@ class _TuningResult(_ResultFile):
     """A map-level tuning's result in a study (navopt.study.worker): its field, no path."""
 
     params: dict[str, Any]
-    path: Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)] | None = None
+    path: _Polyline | None = None
 
 
 def read_result(path: str | FilePath) -> dict[str, Any]:
