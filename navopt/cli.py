@@ -124,6 +124,9 @@ def _reported() -> Iterator[None]:
             yield
     except typer.Exit:
         raise
+    except UsageProblem as exc:  # found before any module of the work was loaded: keep it so
+        typer.echo(f"error: {_said(exc)}", err=True)
+        raise typer.Exit(2) from None
     except _user_error_types() as exc:
         typer.echo(f"error: {_said(exc)}", err=True)
         raise typer.Exit(2) from None
@@ -229,11 +232,14 @@ def _writing(option: str) -> Iterator[None]:
 
 
 def _not_inputs(inputs: list[tuple[str, Path | None]], outputs: list[tuple[str, Path | None]]):
-    """Refuse an output that is one of the command's inputs or another of its outputs (by
-    resolved path, or as the same file through another name): writing it would destroy what
-    the command reads, or what it wrote a moment before."""
+    """Refuse an input that cannot be read (missing, unreadable, not a regular file), and an
+    output that is one of the command's inputs or another of its outputs (by resolved path, or
+    as the same file through another name): writing it would destroy what the command reads,
+    or what it wrote a moment before. Commands call this before they load their modules."""
     given_inputs = [(name, path) for name, path in inputs if path is not None]
     given_outputs = [(name, path) for name, path in outputs if path is not None]
+    for _, path in given_inputs:
+        limits.readable(path, UsageProblem)
     for index, (option, out) in enumerate(given_outputs):
         for name, other in given_inputs + given_outputs[:index]:
             if _same_file(out, other):
@@ -546,14 +552,14 @@ def plan(
 ):
     """Plan a path for SCENARIO with a sampling-based planner (a baseline for the field)."""
     with _reported():
+        _seed(seed)
+        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         from navopt.planners import plan as run
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
         options = _parse_options(option)
         chosen = _budget(budget)
-        _seed(seed)
-        _not_inputs([("SCENARIO", scenario)], [("--out", out), ("--plot", plot)])
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
         with _progress(f"{spec.name} · {planner}") as report:
@@ -694,6 +700,7 @@ def algos(as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] =
 def validate(scenario: ScenarioArg):
     """Check a scenario file; say what is wrong, or describe it."""
     with _reported():
+        _not_inputs([("SCENARIO", scenario)], [])
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
@@ -783,11 +790,11 @@ def import_map(
 ):
     """Convert a map into a scenario that `navopt solve` can run as it is (docs/import.md)."""
     with _reported():
+        begin, end = _xy(start, "--start"), _xy(goal, "--goal")
+        _not_inputs([("MAP", map_file)], [("--out", out)])
         from navopt.files import write_json
         from navopt.importers import import_map as convert
 
-        begin, end = _xy(start, "--start"), _xy(goal, "--goal")
-        _not_inputs([("MAP", map_file)], [("--out", out)])
         extent = None if bounds is None else _box(bounds, "--bounds")
         _output_file(out, "--out")
         scenario = convert(
@@ -861,11 +868,12 @@ def field_map(
 ):
     """Draw the vector field with the obstacles, the D1/D2 bands and the path it produces."""
     with _reported():
+        if (params is None) == (result is None):
+            raise UsageProblem("give exactly one of --params and --result")
+        _not_inputs([("SCENARIO", scenario), ("--result", result)], [("--plot", plot)])
         from navopt.scenario import Scenario
 
         spec = Scenario.load(scenario)
-        if (params is None) == (result is None):
-            raise UsageProblem("give exactly one of --params and --result")
         from navopt.solver import read_result
 
         if params is not None:
@@ -875,7 +883,6 @@ def field_map(
             chosen = _params_of(solved, result)
             # The field the result's path followed: a solve's --model may override the file's.
             spec = spec.with_model(_spec_model(solved, spec))
-        _not_inputs([("SCENARIO", scenario), ("--result", result)], [("--plot", plot)])
         _output_file(plot, "--plot", figure=True)
         from navopt.plot import field_figure, save
 
@@ -892,11 +899,11 @@ def plot_result(
 ):
     """Redraw a saved result."""
     with _reported():
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         from navopt.solver import read_result
 
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
-        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import result_figure, save
 
@@ -916,13 +923,13 @@ def compare_figure(
 ):
     """The paper's Fig. 3 beside its Fig. 5: a path with poor parameters and the optimised one."""
     with _reported():
+        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         from navopt.evaluation.navigator import navigate
         from navopt.solver import read_result
 
         data = read_result(result)
         spec = _scenario_of_result(data, result, scenario)
         poor = _params_from_text(params)
-        _not_inputs([("RESULT", result), ("--scenario", scenario)], [("--out", out)])
         _output_file(out, "--out", figure=True)
         from navopt.plot import comparison_figure, save
 
@@ -1042,34 +1049,34 @@ def study(
     report."""
     with _reported():
         _at_most(runs, MAX_RUNS, "--runs")
-        _budget(budget)
         _at_most(workers, MAX_WORKERS, "--workers")
         _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
         _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
-        from navopt.report import write_report
-        from navopt.study import PAPER_OPTIONS, StudyDefinition, paper_scenarios, run_study
-
-        if paper:
-            if scenarios or algo or option or planner:
-                raise UsageProblem(
-                    "--paper defines the scenarios, algorithms and options itself (no --planner)"
-                )
-            scenarios, algo = list(paper_scenarios()), list(PAPER_OPTIONS)
-            options = PAPER_OPTIONS
-        else:
-            if not scenarios or not (algo or planner):
-                raise UsageProblem(
-                    "give at least one SCENARIO and one --algo or --planner (or --paper)"
-                )
-            options = {"*": _parse_options(option)} if option else {}
+        if paper and (scenarios or algo or option or planner):
+            raise UsageProblem(
+                "--paper defines the scenarios, algorithms and options itself (no --planner)"
+            )
+        if not paper and (not scenarios or not (algo or planner)):
+            raise UsageProblem(
+                "give at least one SCENARIO and one --algo or --planner (or --paper)"
+            )
         if (planner_option or budget or simplify or clearance) and not planner:
             raise UsageProblem(
                 "--planner-option, --budget, --clearance and --simplify need a --planner"
             )
-        _not_inputs(
-            [("SCENARIO", path) for path in scenarios],
+        _not_inputs(  # the user's scenarios; --paper's are navopt's own
+            [("SCENARIO", path) for path in scenarios or []],
             [("--store", store), ("--out", out), *_in_dir(out, REPORT_FILES, "--out")],
         )
+        _budget(budget)
+        from navopt.report import write_report
+        from navopt.study import PAPER_OPTIONS, StudyDefinition, paper_scenarios, run_study
+
+        if paper:
+            scenarios, algo = list(paper_scenarios()), list(PAPER_OPTIONS)
+            options = PAPER_OPTIONS
+        else:
+            options = {"*": _parse_options(option)} if option else {}
         _output_file(store, "--store")
         _output_dir(out, "--out")
         definition = StudyDefinition.build(

@@ -114,19 +114,36 @@ def regular_file(path: str | Path, error: type[Exception], limit: Limit = FILE_B
     """Open `path` for reading if it is a regular file within `limit` bytes; its descriptor.
     A FIFO or a device is refused at once, never read (stat first, then open without
     blocking, then check that what was opened is the file that was checked)."""
+    fd = _opened(path, error)
+    try:
+        limit.check(os.fstat(fd).st_size, path, "file size", error)
+    except BaseException:
+        os.close(fd)
+        raise
+    os.set_blocking(fd, True)
+    return fd
+
+
+def readable(path: str | Path, error: type[Exception]) -> None:
+    """Raise `error` as regular_file would for a file that is missing, unreadable or not a
+    regular file, without reading it: a command checks its inputs so before it loads the
+    modules its work needs, which took 0.8 of the 1.2 s a mistyped name waited for its error."""
+    os.close(_opened(path, error))
+
+
+def _opened(path: str | Path, error: type[Exception]) -> int:
+    """A non-blocking descriptor of `path`, checked to be a regular file before and after the
+    open."""
     try:
         _regular(path, os.stat(path).st_mode, error)
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
     except OSError as exc:
         raise error(f"{path}: cannot read file: {exc.strerror or exc}") from None
     try:
-        after = os.fstat(fd)
-        _regular(path, after.st_mode, error)  # not swapped for a FIFO between stat and open
-        limit.check(after.st_size, path, "file size", error)
+        _regular(path, os.fstat(fd).st_mode, error)  # not swapped for a FIFO since the stat
     except BaseException:
         os.close(fd)
         raise
-    os.set_blocking(fd, True)
     return fd
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
 import re
 import subprocess
 import sys
@@ -42,6 +43,40 @@ def test_the_cli_imports_no_numerical_library_until_a_command_needs_it():
         [sys.executable, "-c", probe], capture_output=True, text=True, check=True
     ).stdout.splitlines()
     assert before == "" and {"numba", "shapely"} <= set(after.split())
+
+
+def test_a_missing_input_is_refused_before_a_numerical_library_loads(tmp_path):
+    """A mistyped file name is refused by every command that reads one, in its one line, before
+    the modules of the work are loaded (`time navopt solve nope.json`: 0.4 s, 1.2 s before)."""
+    missing, out = str(tmp_path / "nope.json"), str(tmp_path / "out")
+    commands = [
+        ["solve", missing],
+        ["plan", missing, "--planner", "ompl-rrtconnect"],
+        ["validate", missing],
+        ["import", str(tmp_path / "nope.map"), "--start", "1,1", "--goal", "2,2", "--out", out],
+        ["plot", missing, "--out", out + ".png"],
+        ["field", missing, "--params", "1,1,1,1,1,2,0.1", "--plot", out + ".png"],
+        ["compare", missing, "--params", "1,1,1,1,1,2,0.1", "--out", out + ".png"],
+        ["pareto", missing, "--out", out],
+        ["study", missing, "--algo", "ga", "--store", out + ".db", "--out", out],
+        ["tune", missing, "--out", out + ".json"],
+        ["go", missing, "--scenario", missing, "--start", "1,1", "--goal", "2,2"],
+    ]
+    probe = (
+        "import sys, json; from typer.testing import CliRunner; from navopt.cli import app\n"
+        f"for args in {commands!r}:\n"
+        "    r = CliRunner().invoke(app, args)\n"
+        "    print(json.dumps([r.exit_code, r.output]))\n"
+        "heavy = ('numba', 'scipy', 'shapely', 'matplotlib')\n"
+        "print(json.dumps([m for m in heavy if m in sys.modules]))"
+    )
+    lines = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    for args, line in zip(commands, lines[:-1], strict=True):
+        refused = f"error: {args[1]}: cannot read file: No such file or directory\n"
+        assert json.loads(line) == [2, refused], args
+    assert json.loads(lines[-1]) == []
 
 
 def test_every_module_docs_api_lists_imports_as_a_module():
