@@ -179,12 +179,22 @@ def write_text(path: str | Path, text: str) -> None:
 
 def write_json(path: str | Path, data) -> None:
     """Strict JSON: a non-finite number (d_min with no obstacle in sight is inf) becomes null."""
-    write_text(path, json.dumps(strict(data), indent=2, allow_nan=False) + "\n")
+    write_text(path, _strict_json(data, indent=2) + "\n")
 
 
 def json_line(data) -> str:
     """`data` as one line of strict JSON, as write_json writes it (the CLI's --json output)."""
-    return json.dumps(strict(data), allow_nan=False)
+    return _strict_json(data)
+
+
+def _strict_json(data, **options) -> str:
+    """`data` as strict JSON, encoded by json's C encoder where it holds no inf or NaN, as
+    nearly every result does; walked by `strict` only where it does. The walk in Python cost
+    21 ms a query of `navopt go --json` on a 931-obstacle map, four times the answer."""
+    try:
+        return json.dumps(data, allow_nan=False, **options)
+    except ValueError:  # a non-finite float
+        return json.dumps(strict(data), allow_nan=False, **options)
 
 
 def strict(value):
