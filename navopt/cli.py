@@ -1333,6 +1333,14 @@ def go_query(
     as_json: Annotated[
         bool, typer.Option("--json", help="Print the result JSON (one line per query).")
     ] = False,
+    reference: Annotated[
+        bool,
+        typer.Option(
+            "--reference/--no-reference",
+            help="Compare each path with the optimum (length ratios): on a large map it costs "
+            "several times the answer.",
+        ),
+    ] = True,
 ):
     """Answer a query (--start, --goal) or a batch (--pairs) with a tuned field: no
     optimisation, a result like `navopt solve --out`'s."""
@@ -1354,12 +1362,14 @@ def go_query(
         _output_file(out, "--out")
         _output_file(plot, "--plot", figure=True)
         if query is not None:
-            result = bound.go(*query, source="--start/--goal")
+            result = bound.go(*query, source="--start/--goal", reference=reference)
             _write_run(result, bound.scenario.with_query(*query), out, plot, as_json,
                        summary=lambda: _go_summary(result))  # fmt: skip
         else:
             shown = partial(_echo_answer, as_json)  # each line as its query is answered
-            results = bound.go_many(read_queries(pairs), str(pairs), each=shown)
+            results = bound.go_many(
+                read_queries(pairs), str(pairs), each=shown, reference=reference
+            )
             if out is not None:
                 from navopt.files import write_json
 
@@ -1386,6 +1396,8 @@ def _go_summary(result: dict[str, Any]) -> str:
         ratio = f"{same:.3f}× the optimum"
     elif zero is not None:
         ratio = f"{zero:.3f}× the optimum at clearance 0"
+    elif result.get("reference_skipped") is not None:
+        ratio = "no ratio: its reference was not computed"
     else:
         ratio = "no ratio"
     return printable(

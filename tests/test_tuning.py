@@ -18,7 +18,7 @@ from navopt import navigate, plot
 from navopt.algorithms.termination import StopRule
 from navopt.cli import app
 from navopt.evaluation.problem import evaluate
-from navopt.geometry.optimum import optimal_length, shortest_path
+from navopt.geometry.optimum import REFERENCE_KEYS, optimal_length, shortest_path
 from navopt.params import DEFAULT_PARAMS, FieldParams
 from navopt.scenario import Scenario
 from navopt.tuning import (
@@ -275,6 +275,27 @@ def test_navopt_go_answers_a_batch(tuned_file, tmp_path):
     lines = [json.loads(line) for line in res.stdout.splitlines()]
     assert [r["path"][0] for r in lines] == [[30, 2], [2, 2]]
     assert json.loads(out.read_text()) == lines
+
+
+def test_navopt_go_without_the_reference_gives_the_same_answer_and_no_ratio(tuned_file, tmp_path):
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("sx,sy,gx,gy\n30,2,3,20\n2,2,38,38\n")
+    answers = {}
+    for flag in ("--reference", "--no-reference"):
+        res = invoke("go", tuned_file, "--scenario", ENV2, "--pairs", pairs, "--json", flag)
+        assert res.exit_code == 0, res.output
+        answers[flag] = [json.loads(line) for line in res.stdout.splitlines()]
+    for judged, bare in zip(answers["--reference"], answers["--no-reference"], strict=True):
+        assert judged["optimal_length"] is not None and judged["reference_skipped"] is None
+        assert bare["reference_skipped"] == "not asked for"
+        assert all(bare[key] is None for key in REFERENCE_KEYS if key != "reference_skipped")
+        for key in ("path", "metrics", "fitness", "reached", "collision", "scenario_spec"):
+            assert bare[key] == judged[key], key
+    out = tmp_path / "bare.json"
+    res = invoke("go", tuned_file, "--scenario", ENV2, "--start", "30,2", "--goal", "3,20",
+                 "--no-reference", "--out", out)  # fmt: skip
+    assert res.exit_code == 0 and "no ratio: its reference was not computed" in res.stdout
+    assert invoke("plot", out, "--out", tmp_path / "bare.png").exit_code == 0
 
 
 @pytest.mark.parametrize(

@@ -491,6 +491,26 @@ def _check_free(name: str, xy: tuple[float, float], region: _Region, clearance: 
         )
 
 
+# What against_optimum gives, the entries of every result: navopt solve's, plan's, go's.
+REFERENCE_KEYS = (
+    "optimal_length",
+    "length_ratio",
+    "goal_gap",
+    "optimal_path",
+    "reference_clearance",
+    "optimal_length_same_clearance",
+    "length_ratio_same_clearance",
+    "goal_gap_same_clearance",
+    "optimal_path_same_clearance",
+    "reference_skipped",
+)
+
+
+def not_compared(why: str) -> dict:
+    """against_optimum's entries where the reference was not computed: None, and why."""
+    return {**dict.fromkeys(REFERENCE_KEYS), "reference_skipped": why}
+
+
 def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arrived: bool) -> dict:
     """How a navigated path's length compares with the optimum, like with like: at clearance 0,
     and at the path's own clearance c (its d_min, capped by its points' distance to the walls,
@@ -514,20 +534,7 @@ def against_optimum(scenario: Scenario, points: np.ndarray, d_min: float, *, arr
     The reference never fails a run. One whose buffer is over navopt.limits.BUFFER_PAIRS is
     not tried: `reference_skipped` then says which and why, and what it would give is None."""
     points = np.asarray(points, dtype=float)
-    out = dict.fromkeys(
-        (
-            "optimal_length",
-            "length_ratio",
-            "goal_gap",
-            "optimal_path",
-            "reference_clearance",
-            "optimal_length_same_clearance",
-            "length_ratio_same_clearance",
-            "goal_gap_same_clearance",
-            "optimal_path_same_clearance",
-            "reference_skipped",
-        )
-    )
+    out = dict.fromkeys(REFERENCE_KEYS)
     try:
         _compare(out, scenario, points, d_min, arrived)
     except TooCostly as exc:

@@ -27,6 +27,7 @@ from navopt.evaluation.metrics import measure, weighted_fitness
 from navopt.evaluation.navigator import PathBatch, navigate
 from navopt.evaluation.problem import OBJECTIVE_NAMES
 from navopt.files import write_json
+from navopt.geometry.optimum import not_compared
 from navopt.params import FieldParams
 from navopt.scenario import Scenario
 from navopt.solver import Progress, optimise
@@ -137,14 +138,20 @@ class TunedMap:
     free: FreeSpace
     setup_s: float = 0.0
 
-    def go(self, start, goal, *, source: str = "query") -> dict[str, Any]:
+    def go(self, start, goal, *, source: str = "query", reference: bool = True) -> dict[str, Any]:
         """The solve-style result (the keys of `navopt solve --out`) of one query; TuningError
-        if the start or the goal is not in the free space, or the goal cannot be reached."""
+        if the start or the goal is not in the free space, or the goal cannot be reached.
+        `reference=False` spares the comparison with the optimum (`answer`)."""
         self.free.check(np.array([[start, goal]], dtype=float), source)
-        return answer(self.scenario, self.tuned, start, goal)
+        return answer(self.scenario, self.tuned, start, goal, reference=reference)
 
     def go_many(
-        self, queries, source: str, each: Callable[[dict[str, Any]], None] | None = None
+        self,
+        queries,
+        source: str,
+        each: Callable[[dict[str, Any]], None] | None = None,
+        *,
+        reference: bool = True,
     ) -> list[dict[str, Any]]:
         """`go` for each of `queries` ((n, 2, 2)), all checked before the first is answered;
         `each` is given every answer as it comes (a long batch's output, streamed)."""
@@ -152,7 +159,7 @@ class TunedMap:
         self.free.check(queries, source)
         results = []
         for s, g in queries:
-            results.append(answer(self.scenario, self.tuned, s, g))
+            results.append(answer(self.scenario, self.tuned, s, g, reference=reference))
             if each is not None:
                 each(results[-1])
         return results
@@ -164,11 +171,15 @@ def go(tuned: TunedField, scenario: Scenario, start, goal) -> dict[str, Any]:
     return tuned.on(scenario).go(start, goal)
 
 
-def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]:
+def answer(
+    scenario: Scenario, tuned: TunedField, start, goal, *, reference: bool = True
+) -> dict[str, Any]:
     """Navigate one query with the tuned parameters. `time_s` is the query's own time:
     everything from the copy of the map with this start and goal to the measured path, the
     model's per-goal precomputation (the guided model's guide) included; the comparison with
-    the optimum (`judge`'s shortest paths) is not part of it. One row runs on the model's
+    the optimum (`judge`'s shortest paths) is not part of it, and with `reference=False` not
+    made: on a large map it costs many times the answer (benchmarks/query_latency.py), and a
+    robot on its map needs the path, not its grade. One row runs on the model's
     serial kernel (navopt.navigate): on a loaded machine the parallel batch kernel's thread
     pool made a query 70 times slower (15.7 ms against 0.22 ms on env2). Bound once to its map
     (`TunedField.on`), the field's map-level work is done before its first query."""
@@ -177,7 +188,7 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
     case = scenario.with_query(start, goal)
     path, metrics, terms, fitness = _navigated(case, tuned)
     elapsed = time.perf_counter() - started
-    verdict = judge(case, path.points, metrics=metrics)
+    verdict = judge(case, path.points, metrics=metrics, reference=reference)
     return {
         "navopt_version": __version__,
         "scenario": scenario.name,
@@ -197,7 +208,7 @@ def answer(scenario: Scenario, tuned: TunedField, start, goal) -> dict[str, Any]
         "time_s": elapsed,
         "stop_reason": "tuned field",
         "history": [],
-        **verdict.reference,
+        **(verdict.reference or not_compared("not asked for")),
         "scenario_spec": case.to_dict(),
     }
 
