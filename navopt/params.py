@@ -6,11 +6,12 @@ the `params` object of a result file and the columns of a study store.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import astuple, dataclass, fields
 
 import numpy as np
+
+from navopt import limits
 
 
 @dataclass(frozen=True)
@@ -34,8 +35,10 @@ class FieldParams:
 
     @classmethod
     def from_dict(cls, values: Mapping) -> FieldParams:
-        """From outside data (a result file's `params`, `--params`): exactly the seven names,
-        each a positive finite number; a ValueError says which is not."""
+        """From outside data (a result or tuned file's `params`, `--params`): exactly the seven
+        names, each a positive number within navopt.limits.COORDINATE, as every scenario's
+        `param_bounds` are; a ValueError says which is not. Beyond it the field's terms can
+        overflow: Q_o = 1e308 made every step of a path NaN."""
         if set(values) != set(PARAM_NAMES):
             raise ValueError(f"must hold exactly {', '.join(PARAM_NAMES)}")
         for name in PARAM_NAMES:
@@ -43,9 +46,12 @@ class FieldParams:
             if (
                 isinstance(value, bool)
                 or not isinstance(value, int | float)
-                or not 0 < value < math.inf
+                or not 0 < value <= limits.COORDINATE
             ):
-                raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
+                raise ValueError(
+                    f"{name}: must be a positive number of at most {limits.COORDINATE:g}, "
+                    f"got {limits.shown(value)}"
+                )
         return cls(**{name: float(values[name]) for name in PARAM_NAMES})
 
     def to_array(self) -> np.ndarray:

@@ -356,6 +356,11 @@ def test_bad_outputs_and_inputs_are_refused_before_any_work(tmp_path, result_fil
     assert res.exit_code == 2 and "--plot" in res.stderr and "fitness" not in res.stdout
     res = invoke("field", ENV2, "--params", "1,1,1,1,0,3,0.5", "--plot", str(tmp_path / "f.png"))
     assert res.exit_code == 2 and "--params" in res.stderr and "positive" in res.stderr
+    # Q_o past any scenario's param_bounds: every step of the path was NaN, then a GEOS error
+    res = invoke(
+        "field", ENV2, "--params", "1,1,1e308,1,1,3,0.5", "--plot", str(tmp_path / "f.png")
+    )
+    assert res.exit_code == 2 and "q_obstacle: must be a positive number of at most" in res.stderr
     doc = json.loads(result_file.read_text())
     broken = tmp_path / "r.json"
     broken.write_text(json.dumps({**doc, "path": [[1, 2, 3]]}))

@@ -316,13 +316,16 @@ def test_navopt_go_refuses_bad_input_with_exit_2(tuned_file, args, message, tmp_
     assert not out.exists()
 
 
-def test_a_broken_tuned_file_is_exit_2(tuned_file, tmp_path):
+@pytest.mark.parametrize(("name", "value"), [("d1", -1), ("q_obstacle", 1e308), ("step", 1e13)])
+def test_a_broken_tuned_file_is_exit_2(tuned_file, tmp_path, name, value):
+    """Out of range, as no scenario's param_bounds are: Q_o = 1e308 made every step NaN."""
     data = json.loads(tuned_file.read_text())
-    data["params"]["d1"] = -1
+    data["params"][name] = value
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
     res = invoke("go", bad, "--scenario", ENV2, "--start", "2,2", "--goal", "38,38")
-    assert res.exit_code == 2 and "bad.json: params: d1: must be a positive" in res.stderr
+    assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.output
+    assert f"bad.json: params: {name}: must be a positive number of at most 1e+12" in res.stderr
 
 
 @pytest.mark.parametrize(

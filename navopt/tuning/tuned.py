@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -382,8 +381,6 @@ def read_tuned(path: str | FilePath) -> TunedField:
         params = FieldParams.from_dict(data.get("params"))
     except (TypeError, ValueError) as exc:
         raise TuningError(f"{source}: params: {exc}") from None
-    if not all(math.isfinite(v) and v > 0 for v in params.to_dict().values()):
-        raise TuningError(f"{source}: params: every parameter must be a positive finite number")
     queries = data.get("queries") if isinstance(data.get("queries"), dict) else {}
     model_options = data.get("model_options", {})
     if not isinstance(model_options, dict):
