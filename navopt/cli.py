@@ -124,7 +124,7 @@ def _reported() -> Iterator[None]:
             yield
     except typer.Exit:
         raise
-    except UsageProblem as exc:  # found before any module of the work was loaded: keep it so
+    except UsageProblem as exc:  # the CLI's own: no need to load every module's error type
         typer.echo(f"error: {_said(exc)}", err=True)
         raise typer.Exit(2) from None
     except _user_error_types() as exc:
