@@ -240,8 +240,13 @@ def _not_inputs(inputs: list[tuple[str, Path | None]], outputs: list[tuple[str, 
     given_outputs = [(name, path) for name, path in outputs if path is not None]
     for _, path in given_inputs:
         limits.readable(path, UsageProblem)
-    for index, (option, out) in enumerate(given_outputs):
-        for name, other in given_inputs + given_outputs[:index]:
+    _not_overwritten(given_inputs, given_outputs)
+
+
+def _not_overwritten(inputs: list[tuple[str, Path]], outputs: list[tuple[str, Path]]):
+    """`_not_inputs`' second half: no output is an input or an earlier output."""
+    for index, (option, out) in enumerate(outputs):
+        for name, other in inputs + outputs[:index]:
             if _same_file(out, other):
                 raise UsageProblem(f"{option} {out}: is {name} {other}; refusing to overwrite it")
 
@@ -794,6 +799,10 @@ def import_map(
         _not_inputs([("MAP", map_file)], [("--out", out)])
         from navopt.files import write_json
         from navopt.importers import import_map as convert
+        from navopt.importers import read_besides
+
+        # A ROS map's image, read by the import: found missing by it, with its own message.
+        _not_overwritten([("the map's image", p) for p in read_besides(map_file)], [("--out", out)])
 
         extent = None if bounds is None else _box(bounds, "--bounds")
         _output_file(out, "--out")
@@ -819,7 +828,7 @@ def import_map(
                 f"max_steps {scenario['max_steps']}, model {scenario['model']}"
             )
         )
-        typer.echo(scenario["description"])  # the fitted scale, then the reader's notes
+        typer.echo(printable(scenario["description"]))  # the fitted scale, the reader's notes
 
 
 def _params_from_text(text: str):

@@ -7,6 +7,7 @@ print it on one line and exit with status 2.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -208,7 +209,7 @@ def _check_fitness_ceiling(spec: _ScenarioFile) -> None:
     from navopt.models.base import D_MIN_FLOOR
 
     weights = {**DEFAULT_WEIGHTS, **spec.weights}
-    bounds = {**_default_bounds(spec.tolerance), **spec.param_bounds}
+    bounds = {**default_param_bounds(spec.tolerance), **spec.param_bounds}
     xmin, ymin, xmax, ymax = spec.bounds
     longest = 2.5 * spec.max_steps * bounds["step"][1] + 2e6 * ((xmax - xmin) + (ymax - ymin))
     ceiling = (
@@ -263,6 +264,13 @@ def _check_geometry(spec: _ScenarioFile) -> tuple[Polygon, ...]:
             raise _Located(key, f"({x}, {y}) lies inside or on obstacles[{hit[0]}]")
         if spec.robot_radius > 0:
             _check_disc(key, (x, y), spec, polygons)
+    gap = math.dist(spec.start, spec.goal)
+    if gap < spec.tolerance:  # the navigator's own test of arrival, before its first step
+        raise _Located(
+            "tolerance",
+            f"{spec.tolerance:g} reaches from the goal to the start ({gap:.6g} apart): the robot "
+            "would arrive without a step",
+        )
     step_hi = spec.param_bounds.get("step", (0.0, 0.0))[1]
     if step_hi > 2 * spec.tolerance:
         raise _Located(
@@ -351,7 +359,7 @@ class Scenario:
             tolerance=spec.tolerance,
             max_steps=spec.max_steps,
             weights={**DEFAULT_WEIGHTS, **spec.weights},
-            param_bounds={**_default_bounds(spec.tolerance), **spec.param_bounds},
+            param_bounds={**default_param_bounds(spec.tolerance), **spec.param_bounds},
             escape=spec.escape,
             model=spec.model,
             model_options=model_options,
@@ -460,7 +468,9 @@ def _obstacle_dict(poly: Polygon) -> list | dict:
     return {"shell": ring, "holes": holes}
 
 
-def _default_bounds(tolerance: float) -> dict[str, tuple[float, float]]:
+def default_param_bounds(tolerance: float) -> dict[str, tuple[float, float]]:
+    """The search box a scenario of this tolerance gets by default: steps of at most 2·Tol,
+    so that the robot cannot circle the goal."""
     lo, hi = DEFAULT_PARAM_BOUNDS["step"]
     return {**DEFAULT_PARAM_BOUNDS, "step": (min(lo, tolerance), min(hi, 2 * tolerance))}
 

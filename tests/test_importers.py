@@ -462,6 +462,46 @@ def test_a_bad_ros_image_is_named_once_as_the_yaml_gives_it(tmp_path, image, mak
     assert line.count(str(tmp_path)) == 1 and "<" not in line
 
 
+def test_out_may_not_be_the_ros_maps_image_by_any_name(tmp_path):
+    """The image is the import's input too: writing --out over it (the atomic rename
+    replaced it, also through a symlink) destroyed the map."""
+    shutil.copy(MAPS / "room.pgm", tmp_path / "room.pgm")
+    shutil.copy(MAPS / "room.yaml", tmp_path / "room.yaml")
+    image = (tmp_path / "room.pgm").read_bytes()
+    (tmp_path / "link.json").symlink_to(tmp_path / "room.pgm")
+    for out in ("room.pgm", "link.json"):
+        args = ["import", str(tmp_path / "room.yaml"), "--start", "-0.75,-0.25", "--goal"]
+        res = runner.invoke(app, [*args, "2.75,0.25", "--out", str(tmp_path / out)])
+        assert res.exit_code == 2, res.output
+        assert f"is the map's image {tmp_path / 'room.pgm'}; refusing" in res.stderr
+        assert (tmp_path / "room.pgm").read_bytes() == image
+
+
+@pytest.mark.parametrize(
+    ("goal", "tolerance", "says"),
+    [
+        ((-0.75, -0.25), None, "--start and --goal: the same point"),
+        ((-0.72, -0.25), None, "the fitted tolerance 0.05 reaches from the goal to the start"),
+        ((2.75, 0.25), 4.0, "--tolerance 4 reaches from the goal to the start (3.536 apart)"),
+    ],
+)
+def test_a_tolerance_that_reaches_the_start_is_refused(tmp_path, goal, tolerance, says):
+    """The robot would arrive before its first step: solve reported a path of length 0,
+    reached and 1.000 times the optimum."""
+    with pytest.raises(MapError, match=re.escape(says)):
+        import_map(MAPS / "room.yaml", (-0.75, -0.25), goal, tolerance=tolerance)
+
+
+def test_the_import_summary_escapes_the_maps_file_name(tmp_path):
+    """The description names the file: a newline in it forged a second output line."""
+    forged = tmp_path / "a\nerror: forged\x07.map"
+    shutil.copy(MAPS / "grid.map", forged)
+    args = ["import", str(forged), "--start", "0.5,-0.5", "--goal", "9.5,-5.5", "--out"]
+    res = runner.invoke(app, [*args, str(tmp_path / "o.json")])
+    assert res.exit_code == 0, res.output
+    assert len(res.stdout.splitlines()) == 2 and "\x07" not in res.stdout
+
+
 def test_a_ros_scenario_is_named_after_its_yaml_file(tmp_path):
     shutil.copy(MAPS / "room.pgm", tmp_path / "room.pgm")
     for stem in ("ward_b", "map"):

@@ -195,6 +195,13 @@ def test_goal_on_the_bounds(tmp_path):
     expect_error(write(tmp_path, with_(goal=[40, 20])), "goal", "bounds")
 
 
+@pytest.mark.parametrize(("start", "tolerance"), [([37, 38], 1.5), ([38, 38], 0.5)])
+def test_a_tolerance_that_reaches_the_start_is_refused(tmp_path, start, tolerance):
+    """The robot would arrive before a step, and every path would score as a perfect one."""
+    path = write(tmp_path, with_(start=start, tolerance=tolerance))
+    expect_error(path, "tolerance: ", "reaches from the goal to the start", "without a step")
+
+
 def test_goal_inside_an_obstacle(tmp_path):
     expect_error(write(tmp_path, with_(goal=[15, 12])), "goal", "obstacles[0]")
 

@@ -37,7 +37,13 @@ from navopt.geometry.optimum import NoPathError
 from navopt.importers import geo, movingai, ros, svg
 from navopt.importers.base import MapError, MapShapes, clean_polygons, snap_grid, snapped
 from navopt.importers.fitting import measure
-from navopt.scenario import DEFAULT_WEIGHTS, Scenario, ScenarioError
+from navopt.scenario import (
+    DEFAULT_TOLERANCE,
+    DEFAULT_WEIGHTS,
+    Scenario,
+    ScenarioError,
+    default_param_bounds,
+)
 
 __all__ = ["READERS", "MapError", "import_map"]
 
@@ -110,6 +116,11 @@ def import_map(
                 f"{path}: {key}: ({x:.10g}, {y:.10g}) is not strictly inside the map's extent "
                 f"{_rounded(extent)}; widen it with --bounds X0,Y0,X1,Y1 or --margin D"
             )
+    gap = math.dist(start, goal)
+    if gap == 0:
+        raise MapError(f"{path}: --start and --goal: the same point, so nothing to navigate")
+    # The draft's tolerance, only to be valid: the robot may not arrive before its first step.
+    draft_tolerance = min(DEFAULT_TOLERANCE, gap / 2)
     draft = _checked(
         path,
         Scenario(
@@ -117,6 +128,8 @@ def import_map(
             bounds=extent,
             start=tuple(map(float, start)),
             goal=tuple(map(float, goal)),
+            tolerance=draft_tolerance,
+            param_bounds=default_param_bounds(draft_tolerance),
             obstacles=tuple(obstacles),
             model=models.FOR_MAPS,
             robot_radius=float(robot_radius),
@@ -136,6 +149,13 @@ def import_map(
     bottleneck, shortest = _two_digits(measures.bottleneck - robot_radius), measures.shortest
     unit = _two_digits(min(max(xmax - xmin, ymax - ymin) / PAPER_SIDE, bottleneck))
     tol = unit / 2 if tolerance is None else tolerance
+    given = "--tolerance" if tolerance is not None else "the fitted tolerance"
+    if gap <= tol:  # a query that arrives at once would score a path that never moved
+        raise MapError(
+            f"{path}: {given} {tol:g} reaches from the goal to the start ({gap:.4g} apart): the "
+            f"robot would arrive without a step; give --tolerance below {gap:.4g}, or a start "
+            "farther from the goal"
+        )
     data = draft.to_dict()
     data["description"] = (
         f"Imported from {path.name}: {len(obstacles)} obstacles, unit u = {unit:.4g}, "
@@ -146,7 +166,6 @@ def import_map(
     data["tolerance"] = tol
     step = [min(unit / 5, tol), min(unit, 2 * tol)]
     if 1.5 * shortest > MAX_STEPS_LIMIT * step[1]:  # no step it may take reaches the goal
-        given = "--tolerance" if tolerance is not None else "the fitted tolerance"
         least = _two_digits(0.75 * shortest / MAX_STEPS_LIMIT, math.ceil)
         raise MapError(
             f"{path}: {given} {tol:g}: steps of at most {step[1]:g} cannot cover 1.5 times the "
@@ -162,6 +181,14 @@ def import_map(
         "d2": [robot_radius + unit / 2, robot_radius + 10 * unit],
     }
     return _checked(path, data).to_dict()
+
+
+def read_besides(path: str | Path) -> tuple[Path, ...]:
+    """The files an import of `path` reads besides it (a ROS map's image): an output must be
+    none of them. Raises MapError as the import would for a YAML it cannot read."""
+    path = Path(path)
+    image = ros.image_of(path) if READERS.get(path.suffix.lower()) is ros.read else None
+    return () if image is None else (image,)
 
 
 def _check_file(path: Path) -> None:

@@ -46,7 +46,13 @@ class _NoAliases(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
 
-def read(path: Path, resolution: float | None) -> MapShapes:
+def image_of(path: Path) -> Path | None:
+    """The image file the YAML names, if it names one: what an import reads besides it."""
+    image = _meta(path).get("image")
+    return path.parent / image if isinstance(image, str) and image else None
+
+
+def _meta(path: Path) -> dict:
     loader = _NoAliases(read_text(path, limits.YAML_BYTES))
     loader.name = str(path)
     try:
@@ -59,6 +65,11 @@ def read(path: Path, resolution: float | None) -> MapShapes:
         loader.dispose()
     if not isinstance(meta, dict):
         raise MapError(f"{path}: must be a YAML mapping (map_server's map.yaml)")
+    return meta
+
+
+def read(path: Path, resolution: float | None) -> MapShapes:
+    meta = _meta(path)
     for key in ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"):
         if key not in meta:
             raise MapError(f"{path}: {key}: missing required key")
