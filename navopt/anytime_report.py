@@ -31,7 +31,7 @@ from scipy.stats import friedmanchisquare, rankdata, studentized_range
 
 from navopt.files import atomic_dir, write_text
 from navopt.params import PARAM_NAMES
-from navopt.plot import save, series_color, shown
+from navopt.plot import plain, save, series_color, shown
 from navopt.report import table_csv
 from navopt.scenario import Scenario
 from navopt.study.store import StudyError, StudyStore
@@ -384,7 +384,7 @@ def ecdf_figure(
     pooled = ecdf(profiles, targets, grid)
     single = ecdf(profiles, targets, grid, per_instance=True)
     panels = [("all scenarios pooled", pooled)] + [
-        (s, {a: single[(s, a)] for a in algorithms if (s, a) in single}) for s in scenarios
+        (plain(s), {a: single[(s, a)] for a in algorithms if (s, a) in single}) for s in scenarios
     ]
     cols = min(len(panels), 3)
     n_rows = math.ceil(len(panels) / cols)
@@ -405,7 +405,9 @@ def ecdf_figure(
                     drawstyle="steps-post",
                     color=series_color(k),
                     linewidth=1.6,
-                    label=f"{algorithm} ({runs[algorithm]} runs)" if panel == 0 else algorithm,
+                    label=f"{plain(algorithm)} ({runs[algorithm]} runs)"
+                    if panel == 0
+                    else plain(algorithm),
                     gid="ecdf",
                 )
         ax.set_xscale("log")

@@ -489,7 +489,7 @@ def path_figure(
         fig.add_subplot(),
         scenario,
         path_points,
-        heading=title if title is not None else f"{scenario.name}: navigated path",
+        heading=title if title is not None else f"{plain(scenario.name)}: navigated path",
         params=params,
         fitness=fitness,
         metrics=metrics,
@@ -525,7 +525,9 @@ def comparison_figure(
             color=POOR_COLOR if tag == "a" else PATH_COLOR,
             outcome_in_title=True,
         )
-    fig.suptitle(title or f"{scenario.name}: poor versus optimised field parameters", fontsize=13)
+    fig.suptitle(
+        title or f"{plain(scenario.name)}: poor versus optimised field parameters", fontsize=13
+    )
     return fig
 
 
@@ -601,7 +603,7 @@ def field_figure(
         ax,
         scenario,
         navigate(scenario, params) if path_points is None else path_points,
-        heading=title or f"{scenario.name}: vector field and the path it produces",
+        heading=title or f"{plain(scenario.name)}: vector field and the path it produces",
         params=params,
     )
     return fig
@@ -646,7 +648,7 @@ def draw_convergence(
                 gid="convergence",
             )
             handles.append(line)
-            labels.append(name)
+            labels.append(plain(name))
         elif series:  # each run's best so far at every x any run reached, then mean and quartiles
             grid = np.unique(np.concatenate([xs for xs, _ in series]))
             table = np.full((len(series), len(grid)), np.nan)
@@ -671,7 +673,7 @@ def draw_convergence(
                 grid, mean, color=color, drawstyle="steps-post", linewidth=1.6, gid="convergence"
             )
             handles.append((band, line))
-            labels.append(f"{name}: mean of {len(series)} runs, band 25–75 %")
+            labels.append(f"{plain(name)}: mean of {len(series)} runs, band 25–75 %")
     ax.set_xlabel(x)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -794,7 +796,7 @@ def front_figure(
             )
         ax.set_title("Paths of the front: the extremes in colour", fontsize=11)
         _legend_below(ax, ncol=1)
-    name = f"{scenario.name}: " if scenario is not None else ""
+    name = f"{plain(scenario.name)}: " if scenario is not None else ""
     fig.suptitle(
         title or f"{name}Pareto front of length, smoothness and safety (all minimised)", fontsize=13
     )
@@ -818,15 +820,15 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
         optimal = result["optimal_path_same_clearance"]
         optimal_label = f"shortest path at clearance {result['reference_clearance']:.2f}"
     history = result.get("history") or []
-    algo = str(result.get("algorithm", "?"))
-    label = f"{algo.upper()} path"
+    algo = str(result.get("algorithm", "?")).upper()
+    label = f"{plain(algo)} path"
     if "planner" in result:  # navopt.planners
         what = "path planned by"
     elif result.get("stop_reason") == "tuned field":  # navopt go (navopt.tuning.tuned.answer)
         what, label = "path of the field tuned by", "the tuned field's path"
     else:
         what = "best path of"
-    heading = f"{result.get('scenario', scenario.name)}: {what} {algo.upper()}"
+    heading = f"{plain(str(result.get('scenario', scenario.name)))}: {what} {plain(algo)}"
     if "seed" in result:
         heading += f" (seed {result['seed']})"
     if history:
@@ -854,7 +856,7 @@ def result_figure(result: Mapping[str, Any], scenario: Scenario | None = None) -
             if result.get("multi_objective")
             else "best fitness so far (eq. 12)"
         )
-        draw_convergence(ax_conv, {algo.upper(): history}, x="evaluations", ylabel=ylabel)
+        draw_convergence(ax_conv, {algo: history}, x="evaluations", ylabel=ylabel)
         facts = [f"{len(history)} generations"]
         if "evaluations" in result:
             facts.append(f"{result['evaluations']} evaluations")
@@ -908,8 +910,8 @@ def boxplot_figure(
                 alpha=0.75,
                 zorder=3,
             )
-        ax.set_xticks(range(1, len(algorithms) + 1), [a.upper() for a in algorithms])
-        ax.set_title(f"{scenario} ({sum(map(len, data))} runs)")
+        ax.set_xticks(range(1, len(algorithms) + 1), [plain(a.upper()) for a in algorithms])
+        ax.set_title(f"{plain(scenario)} ({sum(map(len, data))} runs)")
         ax.set_ylabel("fitness (eq. 12, lower is better)")
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle("Fitness of each run per algorithm\n(box: quartiles, line: median, △: mean)")
@@ -937,7 +939,7 @@ def study_convergence_figure(
         ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
         ax.tick_params(axis="y", which="minor", labelsize=7.5)
-        ax.set_title(scenario)
+        ax.set_title(plain(scenario))
     fig.suptitle("Convergence: best fitness found so far")
     return fig
 
@@ -971,12 +973,12 @@ def best_paths_figure(
             best = best_run(ok_runs(rows, name, algo), kind_of(rows, algo))
             draw_workspace(ax, scenario)
             if best is None:
-                ax.set_title(f"{name} / {algo.upper()}: no run to show")
+                ax.set_title(f"{plain(name)} / {plain(algo.upper())}: no run to show")
                 continue
             drawn = draw_path(ax, scenario, _path_of(best), color=series_color(j), markers=False)
             steps = scenario.max_steps if best.get("kind", "algorithm") == "algorithm" else None
             ax.set_title(
-                f"{name} / {algo.upper()}: {_headline(best)}\n"
+                f"{plain(name)} / {plain(algo.upper())}: {_headline(best)}\n"
                 f"run {best['run']} (seed {best['seed']})\n{outcome(drawn, steps)}",
                 fontsize=9.5,
             )
@@ -998,11 +1000,11 @@ def overlay_figure(
         draw_workspace(ax, scenario, extent=np.vstack(paths) if paths else None)
         for k, (name, run) in enumerate(best.items()):
             if run is None:
-                ax.plot([], [], color=series_color(k), label=f"{name}: no successful run")
+                ax.plot([], [], color=series_color(k), label=f"{plain(name)}: no successful run")
                 continue
             result = run["result"]
             label = (
-                f"{name}: ratio {shown(result.get('length_ratio'), '.3f')}, "
+                f"{plain(name)}: ratio {shown(result.get('length_ratio'), '.3f')}, "
                 f"$d_{{min}}$ {shown(result['metrics'].get('d_min'), '.3f')}"
             )
             if not succeeded(run):
@@ -1019,7 +1021,7 @@ def overlay_figure(
         ax.legend(
             loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1, fontsize=8, frameon=False
         )
-        ax.set_title(scenario_name)
+        ax.set_title(plain(scenario_name))
     fig.suptitle(
         "Best path of each algorithm and planner\n(ratio: length over the clearance-0 optimum)"
     )
@@ -1029,6 +1031,12 @@ def overlay_figure(
 def series_color(k: int) -> str:
     """The k-th series colour, cycling."""
     return SERIES_COLORS[k % len(SERIES_COLORS)]
+
+
+def plain(text: str) -> str:
+    """A user's text (a scenario's or an algorithm's name) as matplotlib shows it verbatim:
+    between two `$` it would read mathematics (`$\\x$` ended the figure in an error)."""
+    return text.replace("$", r"\$")
 
 
 def shown(value, spec: str) -> str:

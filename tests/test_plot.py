@@ -23,6 +23,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
+from matplotlib.text import Text  # noqa: E402
 
 import navopt  # noqa: E402
 from navopt import FieldParams, plot  # noqa: E402
@@ -375,6 +376,25 @@ def test_result_figure_redraws_a_saved_result(result_doc):
     reference = only(plot.result_figure(collided), "optimal")
     np.testing.assert_allclose(reference.get_xydata(), result_doc["optimal_path"])
     assert reference.get_label().startswith("shortest collision-free path")
+
+
+def test_dollars_in_a_name_are_shown_as_typed_not_read_as_mathematics(env3, result_doc):
+    """A scenario or algorithm name is the user's text: `$\\x$` ended the figure in a
+    mathtext error (exit 1) and `$5 to $10` lost its spaces to italics."""
+    odd = "maze $\\x$ $5 to $10"
+    spec = {**result_doc["scenario_spec"], "name": odd}
+    doc = {**result_doc, "scenario": odd, "algorithm": "$\\frac{a}{b}$", "scenario_spec": spec}
+    scenario = navopt.Scenario.from_dict(spec)
+    figures = [
+        plot.result_figure(doc),
+        plot.path_figure(scenario, navopt.navigate(scenario, GOOD), params=GOOD),
+        plot.field_figure(scenario, GOOD, grid=8),
+    ]
+    for fig in figures:
+        FigureCanvasAgg(fig).draw()  # renders every text: a mathtext error would raise here
+        assert any(odd in text.get_text().replace("\\$", "$") for text in fig.findobj(Text))
+    texts = [t.get_text() for t in figures[0].findobj(Text)]
+    assert any(t.startswith("\\$\\FRAC{A}{B}\\$ path") for t in texts)  # escaped once
 
 
 def test_result_figure_without_history_or_spec(env3, result_doc):
