@@ -29,22 +29,32 @@ class OutputError(ValueError):
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside `path`; on success it replaces `path`, on error it is
-    removed and `path` is left as it was. A device or FIFO is yielded itself, written in place."""
+    removed and `path` is left as it was. A device or FIFO is yielded itself, written in place.
+    A write that fails (a full disk, /dev/full, a FIFO whose reader left) is an OutputError."""
     target = Path(path)
     if _written_in_place(target):
-        with _open_for_writing(target):
+        with _open_for_writing(target), _write_failure(target):
             yield target
         return
     target = Path(os.path.realpath(target))  # through a symlink: the link stays, its file changes
     _remove_stale_temporaries(target)
     tmp = _temporary(target)
     try:
-        yield tmp
-        os.chmod(tmp, _file_mode(target))  # mkstemp makes 0600; outputs are for sharing
-        os.replace(tmp, target)
+        with _write_failure(target):
+            yield tmp
+            os.chmod(tmp, _file_mode(target))  # mkstemp makes 0600; outputs are for sharing
+            os.replace(tmp, target)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def _write_failure(target: Path) -> Iterator[None]:
+    try:
+        yield
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot be written ({exc.strerror or exc})") from None
 
 
 def check_output(path: str | Path) -> None:

@@ -126,6 +126,22 @@ def test_a_character_device_is_written_in_place_not_replaced(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["null.json"]
 
 
+def test_a_write_that_fails_is_bad_input_naming_the_option_and_leaves_nothing(
+    tmp_path, monkeypatch
+):
+    """/dev/full, or a disk that fills, ended in OSError as an internal error (exit 1)."""
+    res = invoke("import", GRID, *IMPORT, "--out", "/dev/full")  # written in place: ENOSPC
+    one_error_line(res, "--out /dev/full: cannot be written (No space left on device)")
+
+    def full(self, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full)  # a regular file on a disk that is full
+    out = tmp_path / "s.json"
+    one_error_line(invoke("import", GRID, *IMPORT, "--out", out), "--out", "No space left")
+    assert list(tmp_path.iterdir()) == []  # the temporary file is gone too
+
+
 def test_a_fifo_with_no_reader_is_refused_at_once(tmp_path):
     fifo = tmp_path / "out.json"
     os.mkfifo(fifo)
