@@ -116,10 +116,14 @@ def summarise(scenario: Scenario, path) -> PathSummary:
     pts = _as_points(path)
     verdict = judge(scenario, pts, reference=False)
     blocked = shapely.union_all(scenario.obstacles)
+    # What d_min counts: the obstacles, and the walls where the model's repel (the guided one).
+    counted = blocked
+    if scenario.field_model.walls_count:
+        counted = shapely.union(blocked, shapely.box(*scenario.bounds).boundary)
     nearest = None
-    if scenario.obstacles:  # where d_min is attained: the metrics give only its value
+    if not counted.is_empty:  # where d_min is attained: the metrics give only its value
         line = shapely.LineString(pts) if len(pts) > 1 else shapely.Point(pts[0])
-        on_path, on_obstacle = shapely.ops.nearest_points(line, blocked)
+        on_path, on_obstacle = shapely.ops.nearest_points(line, counted)
         d_min = verdict.metrics["d_min"]
         nearest = (np.array(on_path.coords[0]), np.array(on_obstacle.coords[0]), d_min)
     hit = verdict.collision and len(pts) > 1
@@ -344,7 +348,8 @@ def draw_path(
             label="_nolegend_",
             gid="nearest-link",
         )
-        label = f"nearest point to the obstacles ($d_{{min}}$ = {dist:.3f})"
+        what = "the obstacles and walls" if scenario.field_model.walls_count else "the obstacles"
+        label = f"nearest point to {what} ($d_{{min}}$ = {dist:.3f})"
         _mark(
             ax,
             on_path,

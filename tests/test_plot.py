@@ -199,6 +199,22 @@ def test_path_figure_marks_the_nearest_point_and_titles_fitness(env3, good_path)
     assert not by_gid(fig, "optimal")
 
 
+def test_the_nearest_point_is_where_d_min_is_counted_walls_too_in_the_guided_model(env3):
+    """The guided model's d_min counts the bounds' walls: the ◆ sat by the nearest obstacle
+    while its label gave the distance to a wall."""
+    points = np.array([[0.5, 25.0], [5.0, 25.0]])  # 0.5 from the left wall, farther from all else
+    to_obstacles = shapely.LineString(points).distance(shapely.union_all(env3.obstacles))
+    assert to_obstacles > 0.5
+    for model, d_min in (("guided", 0.5), ("paper", to_obstacles)):
+        scenario = env3.with_model(model)
+        on_path, on_what, said = plot.summarise(scenario, points).nearest
+        assert said == pytest.approx(d_min, rel=1e-9)
+        assert np.hypot(*(on_what - on_path)) == pytest.approx(d_min, rel=1e-9)
+    guided = env3.with_model("guided")
+    np.testing.assert_allclose(plot.summarise(guided, points).nearest[:2], [[0.5, 25], [0, 25]])
+    assert "obstacles and walls" in legend_texts(plot.path_figure(guided, points))
+
+
 def test_path_figure_computes_the_fitness_from_params(env3, good_path):
     fig = plot.path_figure(env3, good_path, params=GOOD.to_dict())
     want = float(evaluate(env3, GOOD.to_array()).fitness[0])
