@@ -492,6 +492,15 @@ def test_a_tolerance_that_reaches_the_start_is_refused(tmp_path, goal, tolerance
         import_map(MAPS / "room.yaml", (-0.75, -0.25), goal, tolerance=tolerance)
 
 
+def test_a_wide_margin_keeps_every_obstacle():
+    """Slivers are dropped by the map's own area, not the widened workspace's: --margin 30000
+    dropped a maze's walls, and 1e8 all of them ('no shapes')."""
+    plain = import_map(MAPS / "grid.map", (0.5, -0.5), (9.5, -5.5))
+    wide = import_map(MAPS / "grid.map", (0.5, -0.5), (9.5, -5.5), margin=50_000, tolerance=0.25)
+    assert wide["bounds"] == [-50_000, -50_006, 50_010, 50_000]
+    assert wide["obstacles"] == plain["obstacles"]
+
+
 def test_the_import_summary_escapes_the_maps_file_name(tmp_path):
     """The description names the file: a newline in it forged a second output line."""
     forged = tmp_path / "a\nerror: forged\x07.map"

@@ -105,8 +105,9 @@ def import_map(
     shapes: MapShapes = reader(path, resolution, **given)
     _check_coordinates(path, shapes)
     extent = _extent(path, shapes.bounds, bounds, margin)
-    extent = snapped(extent, snap_grid(extent))  # on the grid its obstacles are snapped to
-    obstacles = clean_polygons(shapes.shapes, extent, path)
+    grid = snap_grid(extent)  # the grid of the bounds and of the obstacles
+    extent = snapped(extent, grid)
+    obstacles = clean_polygons(shapes.shapes, shapes.bounds, path, grid)
     if not obstacles:
         raise MapError(f"{path}: no shapes: the map has no obstacle")
     for key, point in (("start", start), ("goal", goal)):

@@ -83,14 +83,17 @@ def repaired(shape: BaseGeometry, source: object) -> BaseGeometry:
     return shapely.make_valid(shape)
 
 
-def clean_polygons(shapes: list[BaseGeometry], bounds, source: object) -> list[Polygon]:
+def clean_polygons(
+    shapes: list[BaseGeometry], bounds, source: object, grid: float | None = None
+) -> list[Polygon]:
     """Valid, disjoint polygons covering the shapes: each `repaired` (keeping its
-    area), all merged and snapped to the PRECISION grid, collinear and repeated vertices removed
-    (a vertex goes only if it lies exactly on the line through its neighbours), slivers and
-    sliver holes dropped."""
+    area), all merged and snapped to `grid` (default: the PRECISION grid of `bounds`, the map's
+    own extent), collinear and repeated vertices removed (a vertex goes only if it lies exactly
+    on the line through its neighbours), slivers and sliver holes of the map's area dropped:
+    of `bounds`, not of a workspace widened round it (--margin 30000 dropped a maze's walls)."""
     xmin, ymin, xmax, ymax = bounds
     sliver = SLIVER * (xmax - xmin) * (ymax - ymin)
-    grid = snap_grid(bounds)
+    grid = snap_grid(bounds) if grid is None else grid
     areas = [part for shape in shapes for part in _polygonal(repaired(shape, source))]
     out = []
     for poly in _merged(areas, grid):
