@@ -511,6 +511,23 @@ def test_the_import_summary_escapes_the_maps_file_name(tmp_path):
     assert len(res.stdout.splitlines()) == 2 and "\x07" not in res.stdout
 
 
+def test_ros_numbers_with_an_exponent_read_as_map_server_reads_them(tmp_path):
+    """YAML 1.2 floats such as 5e-1 (PyYAML's YAML 1.1 takes them for strings) are numbers to
+    map_server, and to the import."""
+    shutil.copy(MAPS / "room.pgm", tmp_path / "room.pgm")
+    text = (MAPS / "room.yaml").read_text()
+    exp = text.replace("resolution: 0.5", "resolution: 5e-1").replace(
+        "[-1.0, -2.0,", "[-1e0, -2E0,"
+    )
+    assert exp.count("e") == text.count("e") + 2
+    (tmp_path / "room.yaml").write_text(text)
+    (tmp_path / "exp.yaml").write_text(exp)
+    a, b = (
+        import_map(tmp_path / f"{n}.yaml", (-0.75, -0.25), (2.75, 0.25)) for n in ("room", "exp")
+    )
+    assert a["obstacles"] == b["obstacles"] and a["bounds"] == b["bounds"]
+
+
 def test_a_ros_scenario_is_named_after_its_yaml_file(tmp_path):
     shutil.copy(MAPS / "room.pgm", tmp_path / "room.pgm")
     for stem in ("ward_b", "map"):

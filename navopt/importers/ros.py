@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -44,6 +45,15 @@ class _NoAliases(yaml.SafeLoader):
                 f"{self.name}: line {mark.line + 1}: YAML aliases (*name) are not accepted"
             )
         return super().compose_node(parent, index)
+
+
+# YAML 1.2's floats with an exponent (5e-2, -1e1, 1.5E3): PyYAML reads YAML 1.1, which wants a
+# dot and a signed exponent, and takes them for strings; map_server's yaml-cpp reads numbers.
+_NoAliases.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
+)
 
 
 def image_of(path: Path) -> Path | None:
