@@ -1457,4 +1457,19 @@ def _root(
 
 
 def main() -> None:
-    app()
+    """The console script: the app, with a usage error (an unknown option, a value outside an
+    option's range) said in one line, as every other bad input is, not click's four."""
+    try:
+        code = app(standalone_mode=False)
+    except Exception as exc:
+        # Typer's vendored click: its exceptions carry their message and exit status.
+        code = getattr(exc, "exit_code", None)
+        if not (hasattr(exc, "format_message") and isinstance(code, int)):
+            raise
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `navopt` alone: its help, as it was
+            typer.echo(exc.format_message(), err=True)
+        else:
+            context = getattr(exc, "ctx", None)
+            hint = f" (see {context.command_path} --help)" if context is not None else ""
+            typer.echo(f"error: {printable(exc.format_message())}{hint}", err=True)
+    sys.exit(code if isinstance(code, int) else 0)
