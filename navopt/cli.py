@@ -1410,7 +1410,7 @@ def _go_summary(result: dict[str, Any]) -> str:
     else:
         ratio = "no ratio"
     return printable(
-        f"{result['scenario']} · ({sx:g}, {sy:g}) → ({gx:g}, {gy:g}): "
+        f"{result['scenario']} · ({_shown_numbers((sx, sy))}) → ({_shown_numbers((gx, gy))}): "
         f"{_state(result['reached'], result['collision'])}, length "
         f"{result['metrics']['length']:.2f} ({ratio}), d_min {result['metrics']['d_min']:.3f}, "
         f"{1000 * result['time_s']:.1f} ms"
