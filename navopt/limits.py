@@ -234,7 +234,12 @@ def load_json(path: str | Path, error: type[Exception], *, finite: bool = True):
     JSON_DEPTH deep, integers of at most INT_DIGITS digits, and, if `finite`, only finite
     numbers (no NaN, Infinity or 1e999; a caller whose schema refuses them naming the field
     passes finite=False). Every refusal is raised as `error` naming the file."""
-    text = read_text(path, error)
+    return parse_json(read_text(path, error), path, error, finite=finite)
+
+
+def parse_json(text: str, path: str | Path, error: type[Exception], *, finite: bool = True):
+    """`text`, read from `path`, parsed as load_json parses a file: for a reader that looks at
+    the text before it knows the format (navopt.tuning.queries)."""
     depth = json_depth(text)
     JSON_DEPTH.check(depth, path, "nesting depth", error)
     hooks = {"parse_float": _parse_float, "parse_constant": _parse_constant} if finite else {}

@@ -174,7 +174,7 @@ def test_query_files_csv_and_json(tmp_path):
     np.testing.assert_array_equal(read_queries(js), good)
     cases = {
         "sx,sy,gx\n1,2,3\n": "line 1: the header must be sx,sy,gx,gy",
-        "sx,sy,gx,gy\n1,2,3,4\n1,2,x,4\n": "line 3: 'x' is not a number",
+        "sx,sy,gx,gy\n1,2,3,4\n1,2,x,4\n": "line 3: gx: 'x' is not a number",
         "sx,sy,gx,gy\n1,2,3\n": "line 2: expected 4 numbers",
         "sx,sy,gx,gy\n": "0 queries",
     }
@@ -188,6 +188,69 @@ def test_query_files_csv_and_json(tmp_path):
     js.write_text(json.dumps([[[2, 2], [38, True]]]))
     with pytest.raises(TuningError, match=r"q.json: \[0\].goal: True is not a number"):
         read_queries(js)
+
+
+@pytest.mark.parametrize("cell", ["5_0", "５", "nan", "0x10", "1e5e3"])
+def test_a_csv_number_is_plain_decimal_notation(tmp_path, cell):
+    """float() takes more than CSV numbers: 5_0 read as 50, a full-width ５ as 5."""
+    csv = tmp_path / "q.csv"
+    csv.write_text(f"sx,sy,gx,gy\n1,2,3,4\n2,{cell},38,38\n", encoding="utf-8")
+    with pytest.raises(TuningError, match=f"q.csv: line 3: sy: '{cell}' is not a number$"):
+        read_queries(csv)
+    csv.write_text("sx,sy,gx,gy\n+2, -2.5 ,.5,3.e1\n")
+    assert read_queries(csv).tolist() == [[[2, -2.5], [0.5, 30]]]
+
+
+def test_a_json_query_file_holds_numbers_not_strings(tmp_path):
+    js = tmp_path / "q.json"
+    js.write_text(json.dumps([[[2, 2], [38, 38]], [["30", 2], [3, 20]]]))
+    with pytest.raises(TuningError, match=r"q.json: \[1\].start: '30' is not a number$"):
+        read_queries(js)
+
+
+def test_a_csv_with_a_byte_order_mark_is_read(tmp_path):
+    """Excel saves "CSV UTF-8" with one."""
+    csv = tmp_path / "q.csv"
+    csv.write_text("sx,sy,gx,gy\n2,2,38,38\n", encoding="utf-8-sig")
+    assert read_queries(csv).tolist() == [[[2, 2], [38, 38]]]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("sx,sy,gx,gy\n2,2,38,38\n", None),
+        ("\n [[[2, 2], [38, 38]]]", None),
+        ('{"start": [2, 2]}', "top level must be a JSON list"),
+        ("sx;sy;gx;gy\n", "line 1: the header must be sx,sy,gx,gy"),
+    ],
+)
+def test_a_query_file_named_neither_csv_nor_json_is_read_by_its_first_character(
+    tmp_path, text, message
+):
+    """`--pairs /dev/stdin < q.csv` was read as JSON, whatever it held."""
+    queries = tmp_path / "queries"
+    queries.write_text(text)
+    if message is None:
+        assert read_queries(queries).tolist() == [[[2, 2], [38, 38]]]
+    else:
+        with pytest.raises(TuningError, match=f"queries: {message}"):
+            read_queries(queries)
+
+
+def test_navopt_go_reads_csv_pairs_from_stdin(tuned_file, tmp_path):
+    """Redirected from a file: a pipe is a FIFO, which navopt.limits refuses."""
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("sx,sy,gx,gy\n30,2,3,20\n")
+    with pairs.open() as stdin:
+        done = subprocess.run(
+            [NAVOPT, "go", tuned_file, "--scenario", ENV2, "--pairs", "/dev/stdin", "--json"],
+            stdin=stdin,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["path"][0] == [30, 2]
 
 
 def test_the_same_seed_gives_the_same_tuned_file(env2, tmp_path):

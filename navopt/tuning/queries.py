@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -160,18 +161,30 @@ def draw_split(
 def read_queries(path: str | Path) -> np.ndarray:
     """Queries from a CSV file (header sx,sy,gx,gy) or a JSON file (a list of [[sx, sy], [gx, gy]]
     pairs or of {"start": [sx, sy], "goal": [gx, gy]} objects); raises TuningError naming the
-    file and the row. Whether they lie in a map's free space is `FreeSpace.check`'s business."""
+    file and the row. Whether they lie in a map's free space is `FreeSpace.check`'s business.
+
+    A name ending in .csv or .json says the format; any other (/dev/stdin, q.txt) is JSON if its
+    first non-blank character is `[` or `{` (a CSV's header starts with sx), else CSV. A UTF-8
+    byte-order mark, which Excel writes, is skipped."""
     source = str(path)
-    if source.lower().endswith(".csv"):
-        rows = _csv_rows(limits.read_text(source, TuningError), source)
-    else:
-        data = limits.load_json(source, TuningError)
+    text = limits.read_text(source, TuningError).removeprefix("\ufeff")
+    if _is_json(source, text):
+        data = limits.parse_json(text, source, TuningError)
         if not isinstance(data, list):
             raise TuningError(f"{source}: top level must be a JSON list of queries")
         _check_count(len(data), source)
         rows = [_json_row(item, source, k) for k, item in enumerate(data)]
+    else:
+        rows = _csv_rows(text, source)
     _check_count(len(rows), source)
     return np.array(rows, dtype=float).reshape(len(rows), 2, 2)
+
+
+def _is_json(source: str, text: str) -> bool:
+    suffix = Path(source).suffix.lower()
+    if suffix in (".csv", ".json"):
+        return suffix == ".json"
+    return text.lstrip()[:1] in ("[", "{")
 
 
 def _check_count(n: int, source: str, more: str = "") -> None:
@@ -179,19 +192,33 @@ def _check_count(n: int, source: str, more: str = "") -> None:
         raise TuningError(f"{source}: {n:,}{more} queries: must be 1 to {MAX_QUERIES:,}")
 
 
+_HEADER = ["sx", "sy", "gx", "gy"]
+# A CSV cell's number: ASCII decimal notation. float() takes more: 5_0 (as 50), "５", "nan".
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def _csv_rows(text: str, source: str) -> list[list[float]]:
     reader = csv.reader(io.StringIO(text))
     header = [cell.strip() for cell in next(reader, [])]
-    if header != ["sx", "sy", "gx", "gy"]:
+    if header != _HEADER:
         raise TuningError(f"{source}: line 1: the header must be sx,sy,gx,gy")
     rows = []
     for line, cells in enumerate(reader, start=2):
         if not cells:
             continue
-        rows.append(_numbers(cells, 4, f"{source}: line {line}"))
+        where = f"{source}: line {line}"
+        if len(cells) != len(_HEADER):
+            raise TuningError(f"{where}: expected {len(_HEADER)} numbers")
+        named = zip(_HEADER, cells, strict=True)
+        rows.append([_csv_number(cell, f"{where}: {name}") for name, cell in named])
         if len(rows) > MAX_QUERIES:  # refused before the rest is parsed
             _check_count(len(rows), source, more=" or more")
     return rows
+
+
+def _csv_number(cell: str, where: str) -> float:
+    text = cell.strip()
+    return _coordinate(float(text) if _DECIMAL.fullmatch(text) else None, cell, where)
 
 
 def _json_row(item, source: str, k: int) -> list[float]:
@@ -203,23 +230,25 @@ def _json_row(item, source: str, k: int) -> list[float]:
         item = [item["start"], item["goal"]]
     if not (isinstance(item, list) and len(item) == 2):
         raise TuningError(f"{where}: expected [[sx, sy], [gx, gy]] or {{start, goal}}")
-    start = _numbers(item[0], 2, f"{where}.start")
-    goal = _numbers(item[1], 2, f"{where}.goal")
-    return start + goal
+    return _json_point(item[0], f"{where}.start") + _json_point(item[1], f"{where}.goal")
 
 
-def _numbers(cells, count: int, where: str) -> list[float]:
-    if not isinstance(cells, list) or len(cells) != count:
-        raise TuningError(f"{where}: expected {count} numbers")
-    values = []
-    for cell in cells:
-        try:
-            if isinstance(cell, bool):
-                raise ValueError
-            value = float(cell)
-        except (TypeError, ValueError):
-            raise TuningError(f"{where}: {limits.shown(cell)} is not a number") from None
-        if not (math.isfinite(value) and abs(value) <= limits.COORDINATE):
-            raise TuningError(f"{where}: {limits.shown(cell)} is not a finite coordinate")
-        values.append(value)
-    return values
+def _json_point(item, where: str) -> list[float]:
+    if not isinstance(item, list) or len(item) != 2:
+        raise TuningError(f"{where}: expected 2 numbers")
+    return [_json_number(value, where) for value in item]
+
+
+def _json_number(value, where: str) -> float:
+    """Only a JSON number: not a string ("30") nor a boolean (true is an int to Python)."""
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    return _coordinate(float(value) if number else None, value, where)
+
+
+def _coordinate(value: float | None, raw, where: str) -> float:
+    """`value`, `raw` read as a number (None if it is not one), if it is a finite coordinate."""
+    if value is None:
+        raise TuningError(f"{where}: {limits.shown(raw)} is not a number")
+    if not (math.isfinite(value) and abs(value) <= limits.COORDINATE):
+        raise TuningError(f"{where}: {limits.shown(raw)} is not a finite coordinate")
+    return value
