@@ -39,8 +39,8 @@ class FieldParams:
         names, each a positive number within navopt.limits.COORDINATE, as every scenario's
         `param_bounds` are; a ValueError says which is not. Beyond it the field's terms can
         overflow: Q_o = 1e308 made every step of a path NaN."""
-        if set(values) != set(PARAM_NAMES):
-            raise ValueError(f"must hold exactly {', '.join(PARAM_NAMES)}")
+        if not isinstance(values, Mapping) or set(values) != set(PARAM_NAMES):
+            raise ValueError(f"must be an object of exactly {', '.join(PARAM_NAMES)}")
         for name in PARAM_NAMES:
             value = values[name]
             if (

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -389,6 +390,27 @@ def test_a_broken_tuned_file_is_exit_2(tuned_file, tmp_path, name, value):
     res = invoke("go", bad, "--scenario", ENV2, "--start", "2,2", "--goal", "38,38")
     assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.output
     assert f"bad.json: params: {name}: must be a positive number of at most 1e+12" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        (None, "params: missing$"),
+        ([], "params: must be an object of exactly q_goal, "),
+        (list(DEFAULT_PARAMS.to_dict()), "params: must be an object of exactly q_goal, "),
+    ],
+)
+def test_a_tuned_file_without_its_params_is_exit_2(tuned_file, tmp_path, params, message):
+    """Without them it said "'NoneType' object is not iterable"."""
+    data = json.loads(tuned_file.read_text())
+    del data["params"]
+    if params is not None:
+        data["params"] = params
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    res = invoke("go", bad, "--scenario", ENV2, "--start", "2,2", "--goal", "38,38")
+    assert res.exit_code == 2 and len(res.stderr.splitlines()) == 1, res.output
+    assert re.search("bad.json: " + message, res.stderr.strip())
 
 
 @pytest.mark.parametrize(

@@ -377,9 +377,11 @@ def read_tuned(path: str | FilePath) -> TunedField:
     for key in ("scenario", "model", "fingerprint"):
         if not isinstance(data.get(key), str):
             raise TuningError(f"{source}: {key}: missing or not a string")
+    if "params" not in data:
+        raise TuningError(f"{source}: params: missing")
     try:
-        params = FieldParams.from_dict(data.get("params"))
-    except (TypeError, ValueError) as exc:
+        params = FieldParams.from_dict(data["params"])
+    except ValueError as exc:
         raise TuningError(f"{source}: params: {exc}") from None
     queries = data.get("queries") if isinstance(data.get("queries"), dict) else {}
     model_options = data.get("model_options", {})
