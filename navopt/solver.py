@@ -118,9 +118,14 @@ _Polyline = Annotated[list[XY], Field(min_length=1, max_length=_PATH_POINTS)]
 
 
 class _HistoryRow(BaseModel):
-    generation: Annotated[int, Strict()]
-    evaluations: Annotated[int, Strict()]
-    best: Finite | None  # null: nothing feasible yet (an infinite best is written as null)
+    """A row as `_History` writes it: counts from 0 up, and a best that is eq. 12's fitness, a
+    length or a tuning's F, all sums of terms >= 0 weighted >= 0 (a figure's axis from -1e308 to
+    1e308 is longer than a float holds)."""
+
+    generation: Annotated[int, Strict(), Field(ge=0)]
+    evaluations: Annotated[int, Strict(), Field(ge=0)]
+    # null: nothing feasible yet (an infinite best is written as null)
+    best: Annotated[Finite, Field(ge=0)] | None
 
 
 class _ResultFile(BaseModel):
@@ -151,6 +156,16 @@ class _ResultFile(BaseModel):
         if values is not None:
             FieldParams.from_dict(values)
         return values
+
+    @model_validator(mode="after")
+    def _history_in_order(self):
+        """A row per generation in turn: neither count goes back."""
+        for i in range(1, len(self.history)):
+            for name in ("generation", "evaluations"):
+                now, before = getattr(self.history[i], name), getattr(self.history[i - 1], name)
+                if now < before:
+                    raise ValueError(f"history[{i}].{name}: {now} after {before}: goes back")
+        return self
 
     @model_validator(mode="after")
     def _clearance_of_the_reference(self):

@@ -212,6 +212,34 @@ def test_field_and_plot_errors(tmp_path):
     [
         ({"history": "oops"}, "history"),
         ({"history": [{"generation": 1, "evaluations": 50, "best": "x"}]}, "history[0].best"),
+        # rows navopt never writes; the first two made `navopt plot` exit 1 (its axis overflowed)
+        (
+            {"history": [{"generation": 1, "evaluations": -5, "best": 1e308}]},
+            "history[0].evaluations: Input should be greater than or equal to 0",
+        ),
+        (
+            {"history": [{"generation": 1, "evaluations": 5, "best": -1e308}]},
+            "history[0].best: Input should be greater than or equal to 0",
+        ),
+        ({"history": [{"generation": 1.0, "evaluations": 5, "best": 1}]}, "history[0].generation"),
+        (
+            {
+                "history": [
+                    {"generation": 1, "evaluations": 50, "best": 2},
+                    {"generation": 2, "evaluations": 40, "best": 1},
+                ]
+            },
+            "history[1].evaluations: 40 after 50: goes back",
+        ),
+        (
+            {
+                "history": [
+                    {"generation": 2, "evaluations": 50, "best": None},
+                    {"generation": 1, "evaluations": 60, "best": 1},
+                ]
+            },
+            "history[1].generation: 1 after 2: goes back",
+        ),
         ({"fitness": "x"}, "fitness"),
         ({"metrics": {"d_min": "far"}}, "metrics.d_min"),
         (
