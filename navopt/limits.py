@@ -229,11 +229,23 @@ def _parse_float(text: str) -> float:
     return value
 
 
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    """A JSON object whose keys differ: json.loads keeps the last of two equal ones silently."""
+    data = dict(pairs)
+    if len(data) < len(pairs):
+        seen = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _Refused(f"duplicate key {shown(key)}")
+            seen.add(key)
+    return data
+
+
 def load_json(path: str | Path, error: type[Exception], *, finite: bool = True):
     """A JSON file parsed within the limits: a regular file of at most FILE_BYTES, nested at most
-    JSON_DEPTH deep, integers of at most INT_DIGITS digits, and, if `finite`, only finite
-    numbers (no NaN, Infinity or 1e999; a caller whose schema refuses them naming the field
-    passes finite=False). Every refusal is raised as `error` naming the file."""
+    JSON_DEPTH deep, integers of at most INT_DIGITS digits, no object with a key twice, and, if
+    `finite`, only finite numbers (no NaN, Infinity or 1e999; a caller whose schema refuses them
+    naming the field passes finite=False). Every refusal is raised as `error` naming the file."""
     return parse_json(read_text(path, error), path, error, finite=finite)
 
 
@@ -244,7 +256,9 @@ def parse_json(text: str, path: str | Path, error: type[Exception], *, finite: b
     JSON_DEPTH.check(depth, path, "nesting depth", error)
     hooks = {"parse_float": _parse_float, "parse_constant": _parse_constant} if finite else {}
     try:
-        return json.loads(text, parse_int=_int_parser(path, error), **hooks)
+        return json.loads(
+            text, parse_int=_int_parser(path, error), object_pairs_hook=_unique_keys, **hooks
+        )
     except json.JSONDecodeError as exc:
         raise error(
             f"{path}: invalid JSON at line {exc.lineno} column {exc.colno}: {exc.msg}"

@@ -125,6 +125,21 @@ def test_bad_scenario_exits_2_with_one_line(tmp_path, content, needle):
         assert "Traceback" not in res.output
 
 
+def test_a_key_twice_in_a_scenario_or_a_result_is_exit_2_naming_it(tmp_path, result_file):
+    """json.loads kept the last one silently."""
+    scenario, result, fig = tmp_path / "s.json", tmp_path / "r.json", tmp_path / "p.png"
+    scenario.write_text('{"bounds": [0, 0, 1, 1], ' + Path(ENV2).read_text().lstrip()[1:])
+    result.write_text('{"fitness": 0, ' + result_file.read_text().lstrip()[1:])
+    for command, name, key in (
+        (["validate", scenario], scenario, "bounds"),
+        (["plot", result, "--out", fig], result, "fitness"),
+    ):
+        res = invoke(*map(str, command))
+        assert res.exit_code == 2, res.output
+        assert res.stderr.strip() == f"error: {name}: duplicate key '{key}'"
+    assert not fig.exists()
+
+
 def test_unknown_algorithm_and_bad_options_exit_2(tmp_path):
     res = invoke("solve", ENV2, "--algo", "nope")
     assert res.exit_code == 2 and "unknown algorithm 'nope'" in res.stderr

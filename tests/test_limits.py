@@ -84,6 +84,16 @@ def test_non_finite_numbers(tmp_path, literal):
     assert not math.isfinite(value)
 
 
+@pytest.mark.parametrize("finite", [True, False])
+def test_a_key_twice_in_an_object_is_refused(tmp_path, finite):
+    """json.loads keeps the last value silently: a second "params" replaced the first."""
+    file = tmp_path / "x.json"
+    file.write_text('{"a": 1, "b": [{"c": 2, "c": 3}]}')
+    assert refused(file, finite=finite) == f"{file}: duplicate key 'c'"
+    file.write_text('{"a": {"c": 2}, "b": [{"c": 3}]}')  # the same key in two objects
+    assert limits.load_json(file, ScenarioError, finite=finite) == {"a": {"c": 2}, "b": [{"c": 3}]}
+
+
 def test_invalid_json_names_line_and_column(tmp_path):
     file = tmp_path / "x.json"
     file.write_text('{"a":\n  [1, 2,,]}')

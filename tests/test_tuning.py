@@ -413,6 +413,15 @@ def test_a_tuned_file_without_its_params_is_exit_2(tuned_file, tmp_path, params,
     assert re.search("bad.json: " + message, res.stderr.strip())
 
 
+def test_a_key_twice_in_a_tuned_file_is_exit_2_naming_it(tuned_file, tmp_path):
+    """json.loads kept the last "params" silently."""
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"params": {}, ' + tuned_file.read_text().lstrip()[1:])
+    res = invoke("go", bad, "--scenario", ENV2, "--start", "2,2", "--goal", "38,38")
+    assert res.exit_code == 2, res.output
+    assert res.stderr.strip() == f"error: {bad}: duplicate key 'params'"
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
