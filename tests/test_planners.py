@@ -327,6 +327,8 @@ def test_plan_writes_a_result_that_plot_reads(tmp_path):
     [
         (["--planner", "nope"], "unknown planner 'nope'"),
         (["--planner", "ompl-rrtstar", "--budget", "soon"], "--budget 'soon'"),
+        (["--planner", "ompl-rrtstar", "--budget", "0"], "--budget '0': iterations must be"),
+        (["--planner", "ompl-rrtstar", "--budget", "0s"], "--budget '0s': seconds must be"),
         (["--planner", "ompl-rrtstar", "-o", "range=-1"], "range must be a positive"),
         (["--planner", "hgsa"], "unknown planner 'hgsa'"),
     ],
@@ -338,6 +340,12 @@ def test_plan_bad_input_exits_2_with_one_line(tmp_path, args, needle):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], lines
     assert not out.exists()
+
+
+def test_a_long_bad_budget_is_cut_short():
+    res = _invoke("plan", ENV2, "--planner", "ompl-rrtstar", "--budget", "x" * 5000)
+    assert res.exit_code == 2 and "give iterations" in res.stderr
+    assert len(res.stderr) < 200, len(res.stderr)
 
 
 def test_plan_negative_clearance_and_missing_scenario_exit_2(tmp_path):

@@ -38,6 +38,7 @@ import numpy as np
 
 from navopt import kernel_cache
 from navopt.evaluation.judge import judge
+from navopt.limits import shown
 from navopt.registry import PLANNERS, PluginError, load_plugin
 from navopt.scenario import Scenario
 from navopt.version import __version__
@@ -56,7 +57,8 @@ class Budget:
     `seconds` of wall time (not reproducible). Exactly one is set. With `until_solution` (an
     iteration budget only), a planner without a path after `iterations` goes on, its total
     doubled each time, up to `until_solution` iterations: the default, which scales to the map
-    by the planner's own progress and stays reproducible."""
+    by the planner's own progress and stays reproducible. Its errors do not say "budget": the
+    caller names it (`--budget`, a study's planners' budget)."""
 
     iterations: int | None = DEFAULT_ITERATIONS
     seconds: float | None = None
@@ -66,16 +68,16 @@ class Budget:
         if (self.iterations is None) == (self.seconds is None):
             raise PlannerError("a budget is either iterations or seconds, not both or neither")
         if self.iterations is not None and self.iterations < 1:
-            raise PlannerError(f"budget: iterations must be at least 1, got {self.iterations}")
+            raise PlannerError(f"iterations must be at least 1, got {self.iterations}")
         if self.until_solution is not None and (
             self.iterations is None or self.until_solution < self.iterations
         ):
             raise PlannerError(
-                f"budget: until_solution ({self.until_solution}) needs an iteration budget "
+                f"until_solution ({self.until_solution}) needs an iteration budget "
                 f"of at most that many, got iterations={self.iterations}"
             )
         if self.seconds is not None and not (math.isfinite(self.seconds) and self.seconds > 0):
-            raise PlannerError(f"budget: seconds must be a positive number, got {self.seconds}")
+            raise PlannerError(f"seconds must be a positive number, got {self.seconds}")
 
     @property
     def reproducible(self) -> bool:
@@ -107,13 +109,17 @@ class Budget:
 
     @classmethod
     def parse(cls, text: str) -> Budget:
-        """`2000` (iterations) or `1.5s` (seconds of wall time), kept exactly: no stages."""
+        """`2000` (iterations) or `1.5s` (seconds of wall time), kept exactly: no stages. Its
+        errors start with the text, cut short, as its caller's message names the option."""
         match = re.fullmatch(r"\s*(\d+)\s*|\s*(\d+(?:\.\d*)?|\.\d+)\s*s\s*", text)
         if match is None:
-            raise PlannerError(f"{text!r}: give iterations (e.g. 2000) or seconds (e.g. 1.5s)")
-        if match.group(1) is not None:
-            return cls(iterations=int(match.group(1)))
-        return cls(iterations=None, seconds=float(match.group(2)))
+            raise PlannerError(f"{shown(text)}: give iterations (e.g. 2000) or seconds (e.g. 1.5s)")
+        try:
+            if match.group(1) is not None:
+                return cls(iterations=int(match.group(1)))
+            return cls(iterations=None, seconds=float(match.group(2)))
+        except PlannerError as exc:
+            raise PlannerError(f"{shown(text)}: {exc}") from None
 
     def to_dict(self) -> dict[str, float]:
         if self.seconds is not None:
