@@ -616,9 +616,9 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         head,
         *shape,
         *_skipped(doc),
-        f"  {doc['iterations']} iterations of a budget of {budget} "
-        f"({'reproducible' if doc['reproducible'] else 'NOT reproducible'}), "
-        f"{doc['time_s']:.3f} s",
+        # describe_budget says when a budget is not reproducible
+        f"  {doc['iterations']} iterations of a budget of {budget}"
+        f"{' (reproducible)' if doc['reproducible'] else ''}, {doc['time_s']:.3f} s",
     ]
     if (hint := _budget_hint(doc)) is not None:
         lines.append(hint)

@@ -348,6 +348,15 @@ def test_a_long_bad_budget_is_cut_short():
     assert len(res.stderr) < 200, len(res.stderr)
 
 
+@pytest.mark.parametrize(
+    ("budget", "said"), [("0.2s", "(not reproducible)"), ("300", "(reproducible)")]
+)
+def test_the_summary_says_once_whether_its_budget_is_reproducible(budget, said):
+    res = _invoke("plan", ENV2, "--planner", "ompl-rrtconnect", "--budget", budget)
+    assert res.exit_code == 0, res.output
+    assert res.stdout.lower().count("reproducible") == 1 and said in res.stdout, res.stdout
+
+
 def test_plan_negative_clearance_and_missing_scenario_exit_2(tmp_path):
     assert _invoke("plan", ENV2, "--planner", "ompl-bitstar", "--clearance", "-1").exit_code == 2
     res = _invoke("plan", str(tmp_path / "none.json"), "--planner", "ompl-bitstar")
