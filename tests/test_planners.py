@@ -25,8 +25,11 @@ from typer.testing import CliRunner
 from navopt.cli import app
 from navopt.evaluation.metrics import measure
 from navopt.evaluation.navigator import Path
+from navopt.limits import COORDINATE
 from navopt.planners import Budget, PlannerError, describe_budget, plan
-from navopt.registry import PLANNERS, PluginError, find_plugins, survey
+from navopt.planners.ompl import BITSTAR_REWIRE, RRTSTAR_REWIRE, SAMPLES_PER_BATCH
+from navopt.planners.ompl import OPTIONS as OMPL_OPTIONS
+from navopt.registry import PLANNERS, PluginError, find_plugins, load_plugin, survey
 from navopt.scenario import Scenario
 from navopt.solver import read_result
 
@@ -215,6 +218,38 @@ def test_bad_options_and_clearance_are_errors():
         plan(_scenario("env2"), "ompl-bitstar", clearance=-1)
 
 
+@pytest.mark.parametrize(
+    ("planner", "name", "most"),
+    [
+        (f"ompl-{kind.lower()}", name, most)
+        for kind, options in OMPL_OPTIONS.items()
+        for name, (_, most) in options.items()
+    ],
+)
+def test_each_option_is_refused_outside_its_range(planner, name, most):
+    """Every numeric option of every OMPL planner takes values above 0 up to its bound, an
+    integer where OMPL's setter takes one; the refusal names the option."""
+    factory = load_plugin(planner, PLANNERS)
+    integer = isinstance(most, int)
+    for good in (most, 1 if integer else 1e-9):
+        factory.build({name: good})
+    bad_values = [0, -1, most * 2, math.inf, math.nan, True, "1"]
+    if integer:
+        bad_values += [0.5, float(most)]
+    for bad in bad_values:
+        with pytest.raises(PluginError, match=f"{name} must be"):
+            factory.build({name: bad})
+
+
+def test_options_at_their_bounds_reach_ompl():
+    """The largest values OMPL is given are ones its setters take (BIT*'s batch is an unsigned
+    int) and plan with."""
+    bitstar = {"samples_per_batch": SAMPLES_PER_BATCH, "rewire_factor": BITSTAR_REWIRE}
+    rrtstar = {"range": COORDINATE, "goal_bias": 1.0, "rewire_factor": RRTSTAR_REWIRE}
+    for name, options in (("ompl-bitstar", bitstar), ("ompl-rrtstar", rrtstar)):
+        assert plan(_scenario("env2"), name, options=options, budget=SMALL).iterations == 400
+
+
 def test_without_ompl_a_planner_is_a_planner_error(monkeypatch):
     from navopt.planners import ompl as built_in
 
@@ -329,7 +364,14 @@ def test_plan_writes_a_result_that_plot_reads(tmp_path):
         (["--planner", "ompl-rrtstar", "--budget", "soon"], "--budget 'soon'"),
         (["--planner", "ompl-rrtstar", "--budget", "0"], "--budget '0': iterations must be"),
         (["--planner", "ompl-rrtstar", "--budget", "0s"], "--budget '0s': seconds must be"),
-        (["--planner", "ompl-rrtstar", "-o", "range=-1"], "range must be a positive"),
+        (["--planner", "ompl-rrtstar", "-o", "range=-1"], "range must be a number above 0"),
+        (
+            ["--planner", "ompl-bitstar", "-o", "samples_per_batch=99999999999"],
+            "samples_per_batch must be an integer above 0 and at most 10,000, got 99999999999",
+        ),
+        # --budget 1: a value that slipped through would plan at once, not for minutes
+        (["--planner", "ompl-bitstar", "--budget", "1", "-o", "rewire_factor=1e20"], "1e+20"),
+        (["--planner", "ompl-rrtstar", "--budget", "1", "-o", "rewire_factor=1e308"], "1e+308"),
         (["--planner", "hgsa"], "unknown planner 'hgsa'"),
     ],
 )

@@ -43,6 +43,7 @@ from scipy.sparse import coo_array, csr_array
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from navopt import limits
 from navopt.evaluation.metrics import clearance_inputs, polyline_clearance
 from navopt.planners import Budget, Planned, PlannerError
 from navopt.registry import plugin
@@ -366,24 +367,58 @@ def _xy(data, vertex: int) -> tuple[float, float]:
     return state[0], state[1]
 
 
-def _positive(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return float(value)
+# The largest option values navopt gives OMPL (docs/cli.md, "--option"), measured with the
+# default budget on env2 with its goal walled in (no path: every stage runs). RRT* joins each
+# sample to k = rewire_factor × 4.08 ln n neighbours, a motion check each: 3.2 s at 1, 6.6 s at
+# 2, 13 s at 4, 43 s at 10. BIT*'s k is an unsigned int that overflows from a factor of about
+# 1e8 (at 1e20: no neighbours, minutes past the budget), and its time grows with the factor
+# times the batch: on env2 itself, batches of 10,000 took 6.8 s (OMPL's 100: 0.06 s), of
+# 100,000 more than 2 minutes; with 10,000, a factor of 10 took 8 s, 100 more than a minute.
+RRTSTAR_REWIRE = 4.0
+BITSTAR_REWIRE = 10.0
+SAMPLES_PER_BATCH = 10_000
+
+# Each planner's options: OMPL's setter and the largest value navopt gives it; every value must
+# be above 0, and an option with an int bound is an integer (OMPL's setter takes an unsigned
+# int).
+OPTIONS = {
+    "RRTConnect": {"range": ("setRange", limits.COORDINATE)},
+    "RRTstar": {
+        "range": ("setRange", limits.COORDINATE),
+        "goal_bias": ("setGoalBias", 1.0),
+        "rewire_factor": ("setRewireFactor", RRTSTAR_REWIRE),
+    },
+    "BITstar": {
+        "samples_per_batch": ("setSamplesPerBatch", SAMPLES_PER_BATCH),
+        "rewire_factor": ("setRewireFactor", BITSTAR_REWIRE),
+    },
+    "PRMstar": {},
+}
 
 
-def _setter(options: dict, setters: dict[str, str]) -> Callable:
-    """`configure(planner)` calling planner.<setter>(value) for each option given."""
-    checked = {name: _positive(name, value) for name, value in options.items()}
+def _planner(kind: str, **given) -> OmplPlanner:
+    """OMPL's planner `kind` with the options given (None: OMPL's default), each checked
+    against OPTIONS first: OMPL's setters take any value, and fail or plan for minutes."""
+    calls = []
+    for name, value in given.items():
+        if value is None:
+            continue
+        setter, most = OPTIONS[kind][name]
+        integer = isinstance(most, int)
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int if integer else int | float)
+            or not 0 < value <= most
+        ):
+            what, bound = ("an integer", f"{most:,}") if integer else ("a number", f"{most:g}")
+            raise ValueError(f"{name} must be {what} above 0 and at most {bound}, got {value!r}")
+        calls.append((setter, value if integer else float(value)))
 
     def configure(planner):
-        for name, value in checked.items():
-            setter = getattr(planner, setters[name])
-            setter(int(value) if name == "samples_per_batch" else value)
+        for setter, value in calls:
+            getattr(planner, setter)(value)
 
-    return configure
+    return OmplPlanner(kind, configure)
 
 
 def _installed() -> bool:
@@ -399,8 +434,7 @@ _OMPL = "ompl" if _installed() else "ompl, NOT INSTALLED: pip install 'navopt[om
 
 @plugin(description=f"OMPL RRT-Connect: bidirectional RRT, fast, not optimising ({_OMPL})")
 def rrtconnect(*, range: float | None = None):
-    options = {} if range is None else {"range": range}
-    return OmplPlanner("RRTConnect", _setter(options, {"range": "setRange"}))
+    return _planner("RRTConnect", range=range)
 
 
 @plugin(description=f"OMPL RRT*: asymptotically optimal RRT ({_OMPL})")
@@ -410,24 +444,14 @@ def rrtstar(
     goal_bias: float | None = None,
     rewire_factor: float | None = None,
 ):
-    given = {"range": range, "goal_bias": goal_bias, "rewire_factor": rewire_factor}
-    options = {k: v for k, v in given.items() if v is not None}
-    if goal_bias is not None and _positive("goal_bias", goal_bias) > 1:
-        raise ValueError(f"goal_bias must be at most 1, got {goal_bias}")
-    setters = {"range": "setRange", "goal_bias": "setGoalBias", "rewire_factor": "setRewireFactor"}
-    return OmplPlanner("RRTstar", _setter(options, setters))
+    return _planner("RRTstar", range=range, goal_bias=goal_bias, rewire_factor=rewire_factor)
 
 
 @plugin(description=f"OMPL BIT*: batch informed trees, asymptotically optimal ({_OMPL})")
 def bitstar(*, samples_per_batch: int | None = None, rewire_factor: float | None = None):
-    given = {"samples_per_batch": samples_per_batch, "rewire_factor": rewire_factor}
-    options = {k: v for k, v in given.items() if v is not None}
-    if samples_per_batch is not None and not isinstance(samples_per_batch, int):
-        raise ValueError(f"samples_per_batch must be an integer, got {samples_per_batch!r}")
-    setters = {"samples_per_batch": "setSamplesPerBatch", "rewire_factor": "setRewireFactor"}
-    return OmplPlanner("BITstar", _setter(options, setters))
+    return _planner("BITstar", samples_per_batch=samples_per_batch, rewire_factor=rewire_factor)
 
 
 @plugin(description=f"OMPL PRM*: asymptotically optimal probabilistic roadmap ({_OMPL})")
 def prmstar():
-    return OmplPlanner("PRMstar")
+    return _planner("PRMstar")
