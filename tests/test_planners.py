@@ -364,6 +364,7 @@ def test_plan_writes_a_result_that_plot_reads(tmp_path):
         (["--planner", "ompl-rrtstar", "--budget", "soon"], "--budget 'soon'"),
         (["--planner", "ompl-rrtstar", "--budget", "0"], "--budget '0': iterations must be"),
         (["--planner", "ompl-rrtstar", "--budget", "0s"], "--budget '0s': seconds must be"),
+        (["--planner", "ompl-rrtstar", "--budget", "9" * 5000], "more digits than any budget"),
         (["--planner", "ompl-rrtstar", "-o", "range=-1"], "range must be a number above 0"),
         (
             ["--planner", "ompl-bitstar", "-o", "samples_per_batch=99999999999"],
