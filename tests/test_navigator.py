@@ -90,7 +90,9 @@ def test_huge_repulsion_never_reaches():
 
 
 def test_start_already_at_goal_takes_no_step():
-    sc = build([], start=(1.0, 1.0), goal=(1.2, 1.1), bounds=[0, 0, 5, 5])
+    # A scenario file may not say so (its tolerance would reach the start); a query may.
+    sc = build([], start=(4.0, 4.0), goal=(1.2, 1.1), bounds=[0, 0, 5, 5])
+    sc = sc.with_query((1.0, 1.0), (1.2, 1.1))
     path = navigate(sc, params())
     assert path.reached
     assert path.steps == 0

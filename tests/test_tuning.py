@@ -369,6 +369,7 @@ def test_navopt_go_without_the_reference_gives_the_same_answer_and_no_ratio(tune
         (["--scenario", ENV2, "--start", "7,6", "--goal", "38,38"], "start (7, 6) is not in"),
         (["--scenario", ENV2, "--start", "2,2", "--goal", "41,3"], "goal (41, 3) is not in"),
         (["--scenario", ENV2, "--start", "2,2"], "--start and --goal: both needed"),
+        (["--scenario", ENV2, "--start", "30,2", "--goal", "30.2,2.1"], "within the tolerance 0.5"),
         (["--scenario", ENV2, "--start", "2;2", "--goal", "3,3"], "--start '2;2': expected X,Y"),
     ],
 )

@@ -65,11 +65,20 @@ class FreeSpace:
 
     def check(self, queries: np.ndarray, source: str) -> None:
         """Raise TuningError naming the first query (row of `source`) whose start or goal lies
-        outside this free region, or whose goal lies in another part of it than its start."""
+        outside this free region, whose goal lies in another part of it than its start, or
+        whose start is within the scenario's tolerance of its goal (arrived before a step: its
+        path of length 0 would score as the optimum)."""
         starts, goals = self.part_of(queries[:, 0]), self.part_of(queries[:, 1])
         where = f"at clearance {self.clearance:g} " if self.clearance > 0 else ""
+        tolerance = self.scenario.tolerance
         for k in range(len(queries)):
             at = f"{source}: query {k}" if len(queries) > 1 else source
+            gap = math.dist(queries[k, 0], queries[k, 1])
+            if gap < tolerance:
+                raise TuningError(
+                    f"{at}: start and goal are {gap:.6g} apart, within the tolerance "
+                    f"{tolerance:g}: the robot would arrive without a step"
+                )
             for name, part, xy in (("start", starts[k], queries[k, 0]),
                                    ("goal", goals[k], queries[k, 1])):  # fmt: skip
                 if part < 0:
