@@ -151,7 +151,7 @@ def import_map(
     unit = _two_digits(min(max(xmax - xmin, ymax - ymin) / PAPER_SIDE, bottleneck))
     tol = unit / 2 if tolerance is None else tolerance
     given = "--tolerance" if tolerance is not None else "the fitted tolerance"
-    if gap <= tol:  # a query that arrives at once would score a path that never moved
+    if gap < tol:  # as the scenario refuses: a path that never moved would score as the optimum
         raise MapError(
             f"{path}: {given} {tol:g} reaches from the goal to the start ({gap:.4g} apart): the "
             f"robot would arrive without a step; give --tolerance below {gap:.4g}, or a start "
