@@ -177,7 +177,7 @@ def answer(
     everything from the copy of the map with this start and goal to the measured path, the
     model's per-goal precomputation (the guided model's guide) included; the comparison with
     the optimum (`judge`'s shortest paths) is not part of it, and with `reference=False` not
-    made: on a large map it costs many times the answer (benchmarks/query_latency.py), and a
+    made: on a large map it costs several times the answer (benchmarks/go_batch.py), and a
     robot on its map needs the path, not its grade. One row runs on the model's
     serial kernel (navopt.navigate): on a loaded machine the parallel batch kernel's thread
     pool made a query 70 times slower (15.7 ms against 0.22 ms on env2). Bound once to its map
