@@ -729,23 +729,16 @@ def _shown_numbers(values) -> str:
 
 def _xy(text: str, option: str) -> tuple[float, float]:
     """A point given as `X,Y` (finite numbers)."""
-    parts = text.split(",")
-    try:
-        x, y = (float(p) for p in parts) if len(parts) == 2 else (math.nan, math.nan)
-    except ValueError:
-        x = y = math.nan
-    if not (math.isfinite(x) and math.isfinite(y)):
+    values = [limits.decimal(p) for p in text.split(",")]
+    if not (len(values) == 2 and None not in values and all(map(math.isfinite, values))):
         raise UsageProblem(f"{option} {limits.shown(text)}: expected X,Y with two finite numbers")
-    return x, y
+    return values[0], values[1]
 
 
 def _box(text: str, option: str) -> tuple[float, float, float, float]:
     """A rectangle given as `X0,Y0,X1,Y1` (finite numbers; the importer checks the order)."""
-    try:
-        values = tuple(float(p) for p in text.split(","))
-    except ValueError:
-        values = ()
-    if not (len(values) == 4 and all(map(math.isfinite, values))):
+    values = tuple(limits.decimal(p) for p in text.split(","))
+    if not (len(values) == 4 and None not in values and all(map(math.isfinite, values))):
         raise UsageProblem(
             f"{option} {limits.shown(text)}: expected X0,Y0,X1,Y1 with four finite numbers"
         )
@@ -835,14 +828,20 @@ def _params_from_text(text: str):
     """Seven positive numbers, comma-separated in PARAM_NAMES order or as name=value pairs."""
     from navopt.params import PARAM_NAMES, FieldParams
 
+    def number(part: str) -> float:
+        value = limits.decimal(part)
+        if value is None:
+            raise ValueError(f"{limits.shown(part)} is not a number")
+        return value
+
     parts = [p.strip() for p in text.split(",") if p.strip()]
     try:
         if all("=" in p for p in parts):
-            values = {k.strip(): float(v) for k, v in (p.split("=", 1) for p in parts)}
+            values = {k.strip(): number(v) for k, v in (p.split("=", 1) for p in parts)}
         elif len(parts) != len(PARAM_NAMES):
             raise ValueError(f"give {len(PARAM_NAMES)} numbers ({', '.join(PARAM_NAMES)})")
         else:
-            values = dict(zip(PARAM_NAMES, map(float, parts), strict=True))
+            values = dict(zip(PARAM_NAMES, map(number, parts), strict=True))
         return FieldParams.from_dict(values)
     except ValueError as exc:
         why = limits.shown_text(str(exc))  # float()'s message quotes the value

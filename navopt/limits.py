@@ -102,6 +102,18 @@ def shown(value: object) -> str:
     return _SHOWN.repr(value)
 
 
+# A number as a person types it: ASCII decimal notation. float() takes more: 5_0 (as 50), "５",
+# "nan", "infinity".
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def decimal(text: str) -> float | None:
+    """`text` (blanks round it ignored) as a number in ASCII decimal notation, else None: what a
+    command line option or a CSV cell holds."""
+    text = text.strip()
+    return float(text) if _DECIMAL.fullmatch(text) else None
+
+
 def shown_text(text: str, most: int = 200) -> str:
     """Text for a message line (a file name, a parser's message): control characters escaped,
     so no newline or ANSI code reaches the terminal, and the middle cut out past `most`."""

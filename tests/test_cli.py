@@ -399,6 +399,8 @@ def test_bad_outputs_and_inputs_are_refused_before_any_work(tmp_path, result_fil
     assert res.exit_code == 2 and "--plot" in res.stderr and "fitness" not in res.stdout
     res = invoke("field", ENV2, "--params", "1,1,1,1,0,3,0.5", "--plot", str(tmp_path / "f.png"))
     assert res.exit_code == 2 and "--params" in res.stderr and "positive" in res.stderr
+    res = invoke("field", ENV2, "--params", "1_0,1,1,1,1,3,0.5", "--plot", str(tmp_path / "f.png"))
+    assert res.exit_code == 2 and "'1_0' is not a number" in res.stderr  # float() read 10
     # Q_o past any scenario's param_bounds: every step of the path was NaN, then a GEOS error
     res = invoke(
         "field", ENV2, "--params", "1,1,1e308,1,1,3,0.5", "--plot", str(tmp_path / "f.png")

@@ -407,10 +407,15 @@ def test_start_inside_an_obstacle_exits_2_and_leaves_out_untouched(tmp_path):
     assert out.read_text() == "keep me"
 
 
-def test_bad_point_option_is_a_usage_error(tmp_path):
-    args = ["import", str(MAPS / "grid.map"), "--start", "1;2", "--goal", "9.5,-5.5"]
+@pytest.mark.parametrize("point", ["1;2", "1_0,-1", "\uff15,-1", "nan,-1"])
+def test_bad_point_option_is_a_usage_error(tmp_path, point):
+    """Only ASCII decimal numbers: float() reads 1_0 as 10 and a full-width 5 as 5."""
+    args = ["import", str(MAPS / "grid.map"), "--start", point, "--goal", "9.5,-5.5"]
     res = runner.invoke(app, [*args, "--out", str(tmp_path / "o.json")])
-    assert res.exit_code == 2 and "--start '1;2'" in res.stderr
+    assert res.exit_code == 2 and f"--start {point!r}: expected X,Y" in res.stderr
+    res = runner.invoke(app, [*args[:3], "0.5,-0.5", *args[4:], "--bounds", "0,-6,1_0,0",
+                              "--out", str(tmp_path / "o.json")])  # fmt: skip
+    assert res.exit_code == 2 and "--bounds '0,-6,1_0,0': expected" in res.stderr
 
 
 def test_import_command_writes_a_loadable_scenario_in_a_real_process(tmp_path):

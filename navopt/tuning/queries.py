@@ -15,7 +15,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -202,8 +201,6 @@ def _check_count(n: int, source: str, more: str = "") -> None:
 
 
 _HEADER = ["sx", "sy", "gx", "gy"]
-# A CSV cell's number: ASCII decimal notation. float() takes more: 5_0 (as 50), "５", "nan".
-_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 
 def _csv_rows(text: str, source: str) -> list[list[float]]:
@@ -226,8 +223,7 @@ def _csv_rows(text: str, source: str) -> list[list[float]]:
 
 
 def _csv_number(cell: str, where: str) -> float:
-    text = cell.strip()
-    return _coordinate(float(text) if _DECIMAL.fullmatch(text) else None, cell, where)
+    return _coordinate(limits.decimal(cell), cell, where)
 
 
 def _json_row(item, source: str, k: int) -> list[float]:
