@@ -1226,8 +1226,16 @@ def bench(
 TunedArg = Annotated[Path, typer.Argument(help="A tuned field from `navopt tune --out`.")]
 PairsOption = Annotated[
     Path | None,
-    typer.Option(help="Queries from a file: CSV (sx,sy,gx,gy) or JSON ([[sx,sy],[gx,gy]], ...)."),
+    typer.Option(
+        help="Queries from a file (- for standard input): CSV (sx,sy,gx,gy) or JSON "
+        "([[sx,sy],[gx,gy]], ...)."
+    ),
 ]
+
+
+def _pairs_file(pairs: Path | None) -> Path | None:
+    """--pairs as an input file to check, None for standard input (-), read to its end."""
+    return None if pairs is None or str(pairs) == "-" else pairs
 
 
 @app.command("tune")
@@ -1268,7 +1276,7 @@ def tune_map(
         _seed(seed)
         _at_most(max_generations, MAX_GENERATIONS_LIMIT, "--max-generations")
         _at_most(stall, MAX_GENERATIONS_LIMIT, "--stall")
-        _not_inputs([("SCENARIO", scenario), ("--pairs", pairs)], [("--out", out)])
+        _not_inputs([("SCENARIO", scenario), ("--pairs", _pairs_file(pairs))], [("--out", out)])
         from navopt.scenario import Scenario
         from navopt.tuning import draw_split, read_queries, tune
 
@@ -1360,7 +1368,7 @@ def go_query(
         if pairs is not None and plot is not None:
             raise UsageProblem("--plot: draws one query; not with --pairs")
         query = None if pairs is not None else (_xy(start, "--start"), _xy(goal, "--goal"))
-        inputs = [("TUNED", tuned), ("--scenario", scenario), ("--pairs", pairs)]
+        inputs = [("TUNED", tuned), ("--scenario", scenario), ("--pairs", _pairs_file(pairs))]
         _not_inputs(inputs, [("--out", out), ("--plot", plot)])
         from navopt.scenario import Scenario
         from navopt.tuning import read_queries, read_tuned

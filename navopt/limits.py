@@ -15,6 +15,7 @@ import os
 import re
 import reprlib
 import stat
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -188,6 +189,17 @@ def read_bytes(path: str | Path, error: type[Exception], limit: Limit = FILE_BYT
             raise error(f"{path}: cannot read file: {exc.strerror or exc}") from None
     limit.check(len(data), path, "file size", error)  # it may have grown after the check
     return data
+
+
+def read_stdin(error: type[Exception], limit: Limit = FILE_BYTES) -> str:
+    """Standard input to its end as UTF-8 text, within `limit` bytes (`--pairs -`: a pipe the
+    user gave on purpose, where a FIFO named as a file is refused)."""
+    data = sys.stdin.buffer.read(limit.get(error) + 1)
+    limit.check(len(data), "stdin", "size", error)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error("stdin: not UTF-8 text") from None
 
 
 def read_text(path: str | Path, error: type[Exception], limit: Limit = FILE_BYTES) -> str:

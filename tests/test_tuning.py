@@ -254,6 +254,26 @@ def test_navopt_go_reads_csv_pairs_from_stdin(tuned_file, tmp_path):
     assert json.loads(done.stdout)["path"][0] == [30, 2]
 
 
+def test_navopt_go_reads_pairs_piped_to_it_with_a_dash(tuned_file):
+    """`--pairs -` is standard input, a pipe included (a FIFO named as a file is refused)."""
+    csv_text = "sx,sy,gx,gy\n30,2,3,20\n2,2,38,38\n"
+    for text in (csv_text, "[[[30, 2], [3, 20]], [[2, 2], [38, 38]]]"):
+        done = subprocess.run(
+            [NAVOPT, "go", tuned_file, "--scenario", ENV2, "--pairs", "-", "--json"],
+            input=text, capture_output=True, text=True, check=False,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        assert [json.loads(line)["path"][0] for line in done.stdout.splitlines()] == [
+            [30, 2],
+            [2, 2],
+        ]
+    done = subprocess.run(
+        [NAVOPT, "go", tuned_file, "--scenario", ENV2, "--pairs", "-"],
+        input=csv_text.replace("30,2", "3_0,2"), capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2 and done.stderr.startswith("error: stdin: line 2: sx: '3_0'")
+
+
 def test_the_same_seed_gives_the_same_tuned_file(env2, tmp_path):
     train, heldout = draw_split(env2, 3, 3, 2)
     first = tune(env2, train, "hgsa", seed=2, stop=FAST, heldout=heldout).field

@@ -173,9 +173,12 @@ def read_queries(path: str | Path) -> np.ndarray:
 
     A name ending in .csv or .json says the format; any other (/dev/stdin, q.txt) is JSON if its
     first non-blank character is `[` or `{` (a CSV's header starts with sx), else CSV. A UTF-8
-    byte-order mark, which Excel writes, is skipped."""
-    source = str(path)
-    text = limits.read_text(source, TuningError).removeprefix("\ufeff")
+    byte-order mark, which Excel writes, is skipped. `-` is standard input, to its end."""
+    if str(path) == "-":
+        source, text = "stdin", limits.read_stdin(TuningError)
+    else:
+        source, text = str(path), limits.read_text(path, TuningError)
+    text = text.removeprefix("\ufeff")
     if _is_json(source, text):
         data = limits.parse_json(text, source, TuningError)
         if not isinstance(data, list):
