@@ -593,7 +593,7 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         versus = "no ratio: its reference was not computed"
     else:
         versus = "no ratio: the path failed"
-    from navopt.planners import describe_budget
+    from navopt.planners import describe_budget, iterations
 
     budget = describe_budget(doc["budget"])
     head = printable(
@@ -617,7 +617,7 @@ def _plan_summary(doc: dict[str, Any]) -> str:
         *shape,
         *_skipped(doc),
         # describe_budget says when a budget is not reproducible
-        f"  {doc['iterations']} iterations of a budget of {budget}"
+        f"  {iterations(doc['iterations'])} of a budget of {budget}"
         f"{' (reproducible)' if doc['reproducible'] else ''}, {doc['time_s']:.3f} s",
     ]
     if (hint := _budget_hint(doc)) is not None:

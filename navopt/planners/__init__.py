@@ -141,7 +141,7 @@ def describe_budget(budget: Mapping[str, Any]) -> str:
     if "seconds" in budget:
         return f"{budget['seconds']:g} s of wall time (not reproducible)"
     if "until_solution" not in budget:
-        return f"{budget['iterations']} iterations"
+        return iterations(budget["iterations"])
     cap = budget["until_solution"]
     rule = f"{budget['iterations']}, doubled while there is no path, up to {cap}"
     if budget == Budget.default().to_dict():  # as stored: each planner resolves it
@@ -151,7 +151,12 @@ def describe_budget(budget: Mapping[str, Any]) -> str:
         )
     if "used" not in budget:
         return f"{rule} iterations"
-    return f"{budget['used']} iterations ({rule})"
+    return f"{iterations(budget['used'])} ({rule})"
+
+
+def iterations(n: int) -> str:
+    """`n` iterations in words: 1 iteration, 2 iterations."""
+    return f"{n} iteration{'' if n == 1 else 's'}"
 
 
 @dataclass(frozen=True)
