@@ -434,15 +434,15 @@ def cd_figure(ranking: Ranking) -> Figure:
     k = len(ranking.algorithms)
     fig = Figure(figsize=(9.0, 2.6 + 0.4 * k), layout="constrained")
     ax = fig.add_subplot()
-    sp.critical_difference_diagram(
-        ranking.average_ranks,
-        ranking.pairwise,
+    sp.critical_difference_diagram(  # the names as typed: a plugin's may hold a $
+        {plain(a): rank for a, rank in ranking.average_ranks.items()},
+        ranking.pairwise.rename(index=plain, columns=plain),
         alpha=ALPHA,
         cd=ranking.critical_difference,
         ax=ax,
         label_fmt_left="{label} ({rank:.2f})",
         label_fmt_right="({rank:.2f}) {label}",
-        color_palette={a: series_color(j) for j, a in enumerate(ranking.algorithms)},
+        color_palette={plain(a): series_color(j) for j, a in enumerate(ranking.algorithms)},
     )
     margin = 0.3 * (k + 1)  # room for the names beside the axis
     ax.set_xlim(1 - margin, k + margin)

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.text import Text
 from scipy.stats import friedmanchisquare
 from typer.testing import CliRunner
 
@@ -19,6 +21,7 @@ from navopt.algorithms.termination import StopRule
 from navopt.anytime_report import (
     DELTAS,
     best_known,
+    cd_figure,
     ecdf,
     fixed_budget,
     fixed_budget_markdown,
@@ -211,6 +214,19 @@ def test_friedman_ranks_algorithms_across_scenarios():
     assert without.tested and without.algorithms == ("ga", "sa", "hgsa")
     assert without.average_ranks == ranking.average_ranks
     assert without.note == "left out at 10 evaluations (no run got that far): slow"
+
+
+def test_the_critical_difference_diagram_shows_a_dollar_in_a_name_as_typed():
+    """A plugin's name is its author's text: between two $ matplotlib read mathematics."""
+    medians = {
+        "s1": {"$\\x$": 3.0, "sa": 1.0, "hgsa": 2.0},
+        "s2": {"$\\x$": 6.0, "sa": 4.0, "hgsa": 5.0},
+        "s3": {"$\\x$": 2.0, "sa": 1.0, "hgsa": 3.0},
+        "s4": {"$\\x$": 9.0, "sa": 7.0, "hgsa": 8.0},
+    }
+    fig = cd_figure(friedman(runtime_profile(_ranked_rows(medians)), 10))
+    FigureCanvasAgg(fig).draw()  # a mathtext error would raise here
+    assert any("\\$\\x\\$" in t.get_text() for t in fig.findobj(Text))
 
 
 def test_friedman_says_why_it_does_not_test():
