@@ -175,6 +175,8 @@ def _parse_options(pairs: list[str] | None) -> dict[str, Any]:
         key, sep, raw = pair.partition("=")
         if not sep or not key.strip():
             raise UsageProblem(f"--option {limits.shown(pair)}: expected key=value")
+        if key.strip() in options:  # the last would win without a word
+            raise UsageProblem(f"--option {limits.shown(key.strip())}: given twice")
         try:
             options[key.strip()] = json.loads(raw)
         except json.JSONDecodeError:

@@ -332,6 +332,11 @@ def test_an_option_value_is_read_and_shown_within_bounds(option, message):
     assert len(res.stderr) < 1000
 
 
+def test_an_option_given_twice_is_refused_not_the_last_taken():
+    res = invoke("solve", ENV1, "--max-evals", "50", "-o", "pop_size=10", "-o", "pop_size= 20")
+    one_error_line(res, "--option 'pop_size': given twice")
+
+
 @pytest.mark.parametrize("value", ["9" * 5000, "z" * 5000])
 def test_a_long_params_value_is_shown_cut_short(tmp_path, value):
     res = invoke("field", ENV1, "--params", f"q_goal={value}", "--plot", tmp_path / "f.png")
