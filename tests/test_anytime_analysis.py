@@ -186,13 +186,17 @@ def _ranked_rows(medians):
     return [row(s, a, 0, [(10, v)]) for s, values in medians.items() for a, v in values.items()]
 
 
+# Median best fitness per scenario and algorithm: sa ranks first everywhere, ga and hgsa swap.
+MEDIANS = {
+    "s1": {"ga": 3.0, "sa": 1.0, "hgsa": 2.0},
+    "s2": {"ga": 6.0, "sa": 4.0, "hgsa": 5.0},
+    "s3": {"ga": 2.0, "sa": 1.0, "hgsa": 3.0},
+    "s4": {"ga": 9.0, "sa": 7.0, "hgsa": 8.0},
+}
+
+
 def test_friedman_ranks_algorithms_across_scenarios():
-    medians = {
-        "s1": {"ga": 3.0, "sa": 1.0, "hgsa": 2.0},
-        "s2": {"ga": 6.0, "sa": 4.0, "hgsa": 5.0},
-        "s3": {"ga": 2.0, "sa": 1.0, "hgsa": 3.0},
-        "s4": {"ga": 9.0, "sa": 7.0, "hgsa": 8.0},
-    }
+    medians = MEDIANS
     ranking = friedman(runtime_profile(_ranked_rows(medians)), 10)
     assert ranking.tested and ranking.scenarios == ("s1", "s2", "s3", "s4")
     assert ranking.average_ranks == {"ga": 2.75, "sa": 1.0, "hgsa": 2.25}
@@ -219,10 +223,7 @@ def test_friedman_ranks_algorithms_across_scenarios():
 def test_the_critical_difference_diagram_shows_a_dollar_in_a_name_as_typed():
     """A plugin's name is its author's text: between two $ matplotlib read mathematics."""
     medians = {
-        "s1": {"$\\x$": 3.0, "sa": 1.0, "hgsa": 2.0},
-        "s2": {"$\\x$": 6.0, "sa": 4.0, "hgsa": 5.0},
-        "s3": {"$\\x$": 2.0, "sa": 1.0, "hgsa": 3.0},
-        "s4": {"$\\x$": 9.0, "sa": 7.0, "hgsa": 8.0},
+        s: {"$\\x$" if a == "ga" else a: m for a, m in ms.items()} for s, ms in MEDIANS.items()
     }
     fig = cd_figure(friedman(runtime_profile(_ranked_rows(medians)), 10))
     FigureCanvasAgg(fig).draw()  # a mathtext error would raise here
