@@ -196,17 +196,18 @@ def read_stdin(error: type[Exception], limit: Limit = FILE_BYTES) -> str:
     user gave on purpose, where a FIFO named as a file is refused)."""
     data = sys.stdin.buffer.read(limit.get(error) + 1)
     limit.check(len(data), "stdin", "size", error)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise error("stdin: not UTF-8 text") from None
+    return _utf8(data, "stdin", error)
 
 
 def read_text(path: str | Path, error: type[Exception], limit: Limit = FILE_BYTES) -> str:
+    return _utf8(read_bytes(path, error, limit), path, error)
+
+
+def _utf8(data: bytes, source: str | Path, error: type[Exception]) -> str:
     try:
-        return read_bytes(path, error, limit).decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError:
-        raise error(f"{path}: not a UTF-8 text file") from None
+        raise error(f"{source}: not a UTF-8 text file") from None
 
 
 # A JSON token that opens or closes a level, or a string (skipped whole, brackets inside it
