@@ -36,7 +36,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from navopt import kernel_cache, limits
+from navopt import kernel_cache
 from navopt.evaluation.judge import judge
 from navopt.limits import shown
 from navopt.registry import PLANNERS, PluginError, load_plugin
@@ -114,14 +114,14 @@ class Budget:
         match = re.fullmatch(r"\s*(\d+)\s*|\s*(\d+(?:\.\d*)?|\.\d+)\s*s\s*", text)
         if match is None:
             raise PlannerError(f"{shown(text)}: give iterations (e.g. 2000) or seconds (e.g. 1.5s)")
-        if len(match.group(1) or match.group(2)) > limits.INT_DIGITS.default:
-            raise PlannerError(f"{shown(text)}: more digits than any budget navopt takes")
         try:
             if match.group(1) is not None:
                 return cls(iterations=int(match.group(1)))
             return cls(iterations=None, seconds=float(match.group(2)))
         except PlannerError as exc:
             raise PlannerError(f"{shown(text)}: {exc}") from None
+        except ValueError:  # int() of more than Python's 4,300 digits
+            raise PlannerError(f"{shown(text)}: more digits than any budget navopt takes") from None
 
     def to_dict(self) -> dict[str, float]:
         if self.seconds is not None:
