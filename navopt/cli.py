@@ -731,20 +731,28 @@ def _shown_numbers(values) -> str:
 
 def _xy(text: str, option: str) -> tuple[float, float]:
     """A point given as `X,Y` (finite numbers)."""
-    values = [limits.decimal(p) for p in text.split(",")]
-    if not (len(values) == 2 and None not in values and all(map(math.isfinite, values))):
+    values = _finite_numbers(text, 2)
+    if values is None:
         raise UsageProblem(f"{option} {limits.shown(text)}: expected X,Y with two finite numbers")
     return values[0], values[1]
 
 
 def _box(text: str, option: str) -> tuple[float, float, float, float]:
     """A rectangle given as `X0,Y0,X1,Y1` (finite numbers; the importer checks the order)."""
-    values = tuple(limits.decimal(p) for p in text.split(","))
-    if not (len(values) == 4 and None not in values and all(map(math.isfinite, values))):
+    values = _finite_numbers(text, 4)
+    if values is None:
         raise UsageProblem(
             f"{option} {limits.shown(text)}: expected X0,Y0,X1,Y1 with four finite numbers"
         )
     return values
+
+
+def _finite_numbers(text: str, count: int) -> tuple[float, ...] | None:
+    """`count` comma-separated finite numbers in ASCII decimal notation, or None."""
+    values = tuple(limits.decimal(part) for part in text.split(","))
+    if len(values) == count and None not in values and all(map(math.isfinite, values)):
+        return values
+    return None
 
 
 @app.command("import")
