@@ -22,6 +22,12 @@ OUT/runs.json holds every run (written after each map); OUT/table.md the table.
 `--first-path` measures instead when BIT* finds its first path, with OMPL's settings and with
 rewire factor 2 and 500 samples a batch (BIT*'s `setStopOnSolnImprovement`, so its solve
 returns at its first path, within 400,000 iterations): OUT/first_path.md.
+
+`--options` measures instead what the planner options cost at and past the bounds navopt gives
+them (navopt.planners.ompl.OPTIONS, docs/cli.md): each setting of OPTION_RUNS, set through
+OMPL's setters directly (past a bound the plugin would refuse it), plans env2 and env2 with
+its goal walled in (no path: the default budget doubles to the planner's cap), seed 0, with
+navopt's default budget: OUT/options.md.
 """
 
 from __future__ import annotations
@@ -56,6 +62,47 @@ PLANNERS = {
 DEFAULT = "default"
 BITSTAR_SETTINGS = {"OMPL's": {}, "rewire 2, 500 a batch": {"setRewireFactor": 2.0,
                                                             "setSamplesPerBatch": 500}}  # fmt: skip
+
+# (OMPL planner, its setters and values): at the bounds of ompl.OPTIONS and past them.
+OPTION_RUNS = [
+    ("RRTstar", {"setRewireFactor": 1.0}),
+    ("RRTstar", {"setRewireFactor": 2.0}),
+    ("RRTstar", {"setRewireFactor": 4.0}),
+    ("RRTstar", {"setRewireFactor": 10.0}),
+    ("BITstar", {}),
+    ("BITstar", {"setSamplesPerBatch": 1000}),
+    ("BITstar", {"setSamplesPerBatch": 10_000}),
+    ("BITstar", {"setRewireFactor": 10.0, "setSamplesPerBatch": 10_000}),
+]
+ENV2 = pathlib.Path(__file__).resolve().parent.parent / "scenarios" / "env2.json"
+# Two bars closing env2's corner round its goal (38, 38).
+GOAL_WALLS = [[[35, 35], [40, 35], [40, 36], [35, 36]], [[35, 35], [36, 35], [36, 40], [35, 40]]]
+
+
+def option_costs() -> str:
+    """OUT/options.md's table: per OPTION_RUNS setting and map, the plan's time, iterations
+    and whether it arrived."""
+    env2 = Scenario.load(ENV2)
+    walled = Scenario.from_dict({**env2.to_dict(), "obstacles": [*env2.to_dict()["obstacles"],
+                                                                 *GOAL_WALLS]})  # fmt: skip
+    lines = [
+        "| planner | options | map | time s | iterations | arrived |",
+        "|---|---|---|---:|---:|---|",
+    ]
+    for kind, setters in OPTION_RUNS:
+
+        def configure(planner, setters=setters):
+            for setter, value in setters.items():
+                getattr(planner, setter)(value)
+
+        planner = OmplPlanner(kind, configure)
+        for name, scenario in (("env2", env2), ("env2, goal walled in", walled)):
+            row = run(scenario, planner, 0, planner.default_budget)
+            shown = ", ".join(f"{k} {v:g}" for k, v in setters.items()) or "OMPL's"
+            lines.append(f"| {kind} | {shown} | {name} | {row['time_s']:.2f} "
+                         f"| {row['iterations']:,} | {row['arrived']} |")  # fmt: skip
+            print(lines[-1], flush=True)
+    return "\n".join(lines) + "\n"
 
 
 def maps(directory: pathlib.Path, files: list[pathlib.Path]) -> dict[str, Scenario]:
@@ -173,8 +220,13 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2,3,4")
     parser.add_argument("--budgets", default="2000,20000", help="fixed iteration budgets")
     parser.add_argument("--first-path", action="store_true", help="BIT*'s first path instead")
+    parser.add_argument("--options", action="store_true", help="the options' cost instead")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
+    if args.options:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_text(args.out / "options.md", option_costs())
+        return
     if args.first_path:
         args.out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as tmp:

@@ -367,13 +367,11 @@ def _xy(data, vertex: int) -> tuple[float, float]:
     return state[0], state[1]
 
 
-# The largest option values navopt gives OMPL (docs/cli.md, "--option"), measured with the
-# default budget on env2 with its goal walled in (no path: every stage runs). RRT* joins each
-# sample to k = rewire_factor × 4.08 ln n neighbours, a motion check each: 3.2 s at 1, 6.6 s at
-# 2, 13 s at 4, 43 s at 10. BIT*'s k is an unsigned int that overflows from a factor of about
-# 1e8 (at 1e20: no neighbours, minutes past the budget), and its time grows with the factor
-# times the batch: on env2 itself, batches of 10,000 took 6.8 s (OMPL's 100: 0.06 s), of
-# 100,000 more than 2 minutes; with 10,000, a factor of 10 took 8 s, 100 more than a minute.
+# The largest option values navopt gives OMPL. RRT* joins each sample to k = rewire_factor ×
+# 4.08 ln n neighbours, a motion check each, so its time grows with the factor; BIT*'s k is an
+# unsigned int that overflows from a factor of about 1e8, and its time grows with the factor
+# times the batch. What they cost at and past these bounds: `python
+# benchmarks/planner_budgets.py --out pb --options`; docs/cli.md ("--option") has the figures.
 RRTSTAR_REWIRE = 4.0
 BITSTAR_REWIRE = 10.0
 SAMPLES_PER_BATCH = 10_000
